@@ -1,0 +1,284 @@
+"""The one high-level call, :func:`compute`, used by the CLI, figures, sweeps and notebooks.
+
+It validates its inputs, builds the initial states and the parameter vector, runs the kernel
+through :func:`vlyap_taichi.lyapunov.lyapunov_spectrum` and packs a :class:`Result` whose
+metadata records everything needed to reproduce the numbers.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import math
+import time
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import backend
+from ._version import __version__
+from .grid import PAPER_GRID, Grid, GridError, full_states, read_points
+from .integrators import INTEGRATORS, Integrator
+from .lyapunov import STATUS_TEXT, LyapunovRun, initial_frame, lyapunov_spectrum, steps_for
+from .models import VEHICLE_MODELS, Model
+from .params import PARAM_NAMES, ModelParams, ParameterError, Road, Vehicle, apply_overrides, load_road, load_vehicle
+from .result import Result
+
+DEFAULTS: dict[str, Any] = dict(
+    dof=3, road="high", vehicle="sedan", vx0=30.0, delta=0.0, v_eps=0.0,
+    t_end=100.0, dt=0.01, renorm=1, method="rk4", log_base="e", initial_frame="identity",
+)  # fmt: skip
+
+RUN_LEVEL_SETTABLE = ("mu", "delta", "vx", "v_eps")
+
+
+class InputError(ValueError):
+    """Invalid run settings (one-line message for people)."""
+
+
+def parse_log_base(value: str | float) -> float:
+    """'e' -> e, '2' -> 2; anything else is refused."""
+    s = str(value).strip().lower()
+    if s in ("e", "ln", "natural", str(math.e)):
+        return math.e
+    if s in ("2", "2.0", "bit", "log2"):
+        return 2.0
+    raise InputError(f"log base must be 'e' or '2', got '{value}'")
+
+
+def parse_frame(value: str) -> tuple[str, int | None]:
+    """'identity' | 'random' | 'random:SEED' -> (kind, seed)."""
+    if value == "identity":
+        return "identity", None
+    if value == "random":
+        return "random", 0
+    if value.startswith("random:"):
+        try:
+            return "random", int(value.split(":", 1)[1])
+        except ValueError:
+            pass
+    raise InputError(f"initial frame must be identity, random or random:SEED, got '{value}'")
+
+
+def exponent_unit(log_base: float) -> str:
+    return "bit/s" if log_base == 2.0 else "1/s"
+
+
+def model_params(
+    vehicle: str | Path | Vehicle = "sedan",
+    road: str | Road = "high",
+    *,
+    overrides: Mapping[str, float] | None = None,
+    delta: float = 0.0,
+    vx: float = 30.0,
+    v_eps: float = 0.0,
+) -> ModelParams:
+    """Validated :class:`ModelParams` from a preset/file, a road and ``--set`` style overrides.
+
+    Overrides may name any vehicle parameter and also ``mu`` (road friction), ``delta``, ``vx``
+    and ``v_eps``; run-level overrides win over the keyword arguments.
+    """
+    veh = vehicle if isinstance(vehicle, Vehicle) else load_vehicle(vehicle)
+    rd = road if isinstance(road, Road) else load_road(road)
+    ov = dict(overrides or {})
+    run_level = {k: ov.pop(k) for k in list(ov) if k in RUN_LEVEL_SETTABLE}
+    veh = apply_overrides(veh, ov)
+    if "mu" in run_level:
+        rd = Road(f"{rd.name}(mu={run_level['mu']:g})", float(run_level["mu"]), rd.description)
+    return ModelParams(
+        veh, rd, delta=float(run_level.get("delta", delta)), vx=float(run_level.get("vx", vx)),
+        v_eps=float(run_level.get("v_eps", v_eps)),
+    )  # fmt: skip
+
+
+def get_model(dof: int) -> Model:
+    if dof not in VEHICLE_MODELS:
+        raise InputError(f"unknown --dof {dof}; choose one of: {', '.join(map(str, VEHICLE_MODELS))}")
+    return VEHICLE_MODELS[dof]
+
+
+def get_integrator(method: str | Integrator) -> Integrator:
+    if isinstance(method, Integrator):
+        return method
+    if method not in INTEGRATORS:
+        raise InputError(f"unknown method '{method}'; choose one of: {', '.join(INTEGRATORS)}")
+    return INTEGRATORS[method]
+
+
+def validate_times(t_end: float, dt: float, renorm: int) -> int:
+    """Check horizon, step and renormalisation interval; returns the number of steps."""
+    if not (math.isfinite(t_end) and t_end > 0):
+        raise InputError(f"--t-end must be > 0 s, got {t_end:g}")
+    if not (math.isfinite(dt) and dt > 0):
+        raise InputError(f"--dt must be > 0 s, got {dt:g}")
+    if dt > t_end:
+        raise InputError(f"--dt ({dt:g} s) must not exceed --t-end ({t_end:g} s)")
+    if renorm < 1:
+        raise InputError(f"--renorm must be >= 1 step, got {renorm}")
+    try:
+        return steps_for(t_end, dt)
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
+
+
+def warm_up(model: Model, integrator: Integrator, n_params: np.ndarray) -> float:
+    """Compile (or load from the offline cache) the kernel for this model/method; seconds taken."""
+    t0 = time.perf_counter()
+    run = LyapunovRun(model, np.zeros((1, model.n)), n_params, dt=1e-9, integrator=integrator)
+    run.advance(1)
+    return time.perf_counter() - t0
+
+
+def compute(
+    dof: int = 3,
+    road: str | Road = "high",
+    vehicle: str | Path | Vehicle = "sedan",
+    *,
+    overrides: Mapping[str, float] | None = None,
+    vx0: float = 30.0,
+    delta: float = 0.0,
+    v_eps: float = 0.0,
+    grid: Grid | None = None,
+    points: np.ndarray | str | Path | None = None,
+    t_end: float = 100.0,
+    dt: float = 0.01,
+    renorm: int = 1,
+    method: str | Integrator = "rk4",
+    log_base: str | float = "e",
+    initial_frame_kind: str = "identity",
+    snapshot_times: Sequence[float] = (),
+    arch: str | None = None,
+    threads: int | None = None,
+    chunk_steps: int = 500,
+    progress: Callable[[float, float], None] | None = None,
+) -> Result:
+    """Lyapunov spectrum of every initial point of a vy-w grid (default: the paper's 81 x 51
+    grid) or of an explicit list of points, for the 2-, 3- or 5-DOF model.
+
+    ``points`` is an (N, k) array or a CSV path with k = 2 (vy, w), 3 (vy, w, vx) or n columns.
+    Exponents are in 1/s (``log_base='e'``) or bit/s (``log_base=2``, the paper's eq. 9).
+    """
+    model = get_model(int(dof))
+    integ = get_integrator(method)
+    nsteps = validate_times(float(t_end), float(dt), int(renorm))
+    base = parse_log_base(log_base)
+    kind, seed = parse_frame(initial_frame_kind)
+    if int(dof) == 2 and not vx0 > 0:
+        raise InputError(f"the 2-DOF model needs --vx0 > 0 m/s (vx is fixed), got {vx0:g}")
+    if not math.isfinite(vx0):
+        raise InputError(f"--vx0 must be finite, got {vx0}")
+    for t in snapshot_times:
+        if not 0 < t <= t_end:
+            raise InputError(f"snapshot time {t:g} s must lie in (0, t_end = {t_end:g}]")
+        validate_times(t, dt, 1)
+    try:
+        mp = model_params(vehicle, road, overrides=overrides, delta=delta, vx=vx0, v_eps=v_eps)
+    except ParameterError:
+        raise
+    if grid is not None and points is not None:
+        raise InputError("give either a grid or points, not both")
+    source: dict[str, Any]
+    if points is not None:
+        raw = read_points(points) if isinstance(points, (str, Path)) else np.asarray(points, float)
+        x0 = full_states(raw, model.n, vx0, mp)
+        if int(dof) == 2 and not np.all(np.isfinite(x0)):
+            raise GridError("points contain NaN or infinite values")
+        lead: tuple[int, ...] = (x0.shape[0],)
+        source = {
+            "kind": "points",
+            "count": int(x0.shape[0]),
+            "file": str(points) if isinstance(points, (str, Path)) else None,
+        }
+    else:
+        g = grid or PAPER_GRID
+        x0 = full_states(g.points(), model.n, vx0, mp)
+        lead = g.shape
+        source = {
+            "kind": "grid",
+            "vy_range": list(g.vy_range),
+            "w_range": list(g.w_range),
+            "nvy": g.nvy,
+            "nw": g.nw,
+            "cell_area": g.cell_area,
+        }
+    if not np.all(np.isfinite(x0)):
+        raise GridError("initial states contain NaN or infinite values")
+
+    arch_used = backend.init(arch, threads) if arch is not None else backend.ensure()
+    pvec = mp.vector()[None, :]
+    t_start = time.perf_counter()
+    compile_s = warm_up(model, integ, pvec)
+    frame = initial_frame(model.n, x0.shape[0], kind, seed)
+    run, final, snaps = lyapunov_spectrum(
+        model, x0, pvec, t_end=t_end, dt=dt, renorm=renorm, integrator=integ, frame=frame,
+        log_base=base, snapshot_times=[t for t in snapshot_times if t < t_end],
+        chunk_steps=chunk_steps, progress=progress,
+    )  # fmt: skip
+    wall = time.perf_counter() - t_start
+    snap_ts = sorted(snaps) + ([t_end] if t_end in snapshot_times else [])
+    snaps[t_end] = final
+
+    n = model.n
+    diag = run.diagnostics()
+    arrays: dict[str, np.ndarray] = {
+        "spectrum": final.spectrum.reshape(*lead, n),
+        "lle": final.spectrum[:, 0].reshape(lead),
+        "lsum": final.spectrum.sum(axis=1).reshape(lead),
+        "status": final.status.reshape(lead).astype(np.int8),
+        "trace_mean": final.trace_mean.reshape(lead),
+        "x0": x0.reshape(*lead, n),
+        "final_state": run.state().reshape(*lead, n),
+    }
+    for k, v in diag.items():
+        arrays[k] = v.reshape(lead)
+    if snap_ts:
+        arrays["snapshot_t"] = np.array(snap_ts)
+        arrays["snapshot_spectrum"] = np.stack([snaps[t].spectrum.reshape(*lead, n) for t in snap_ts])
+        arrays["snapshot_trace_mean"] = np.stack([snaps[t].trace_mean.reshape(lead) for t in snap_ts])
+    if source["kind"] == "grid":
+        g = grid or PAPER_GRID
+        arrays["vy"] = g.vy
+        arrays["w"] = g.w
+
+    meta: dict[str, Any] = {
+        "format": "vlyap-result",
+        "format_version": 1,
+        "version": __version__,
+        "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+        "model": {
+            "name": model.name,
+            "dof": int(dof),
+            "n": n,
+            "state_names": list(model.state_names),
+            "state_units": list(model.state_units),
+            "reference": model.reference,
+            "description": model.description,
+        },
+        "vehicle": mp.vehicle.name,
+        "road": mp.road.name,
+        "mu": mp.road.mu,
+        "vx0": float(vx0),
+        "delta": mp.delta,
+        "v_eps": mp.v_eps,
+        "parameters": mp.as_dict(),
+        "parameter_vector": dict(zip(PARAM_NAMES, map(float, pvec[0]), strict=True)),
+        "overrides": dict(overrides or {}),
+        "integrator": integ.as_dict(),
+        "method": integ.name,
+        "dt": float(dt),
+        "t_end": float(t_end),
+        "steps": nsteps,
+        "renorm": int(renorm) if not integ.adaptive else "every sub-step",
+        "log_base": "2" if base == 2.0 else "e",
+        "exponent_unit": exponent_unit(base),
+        "initial_frame": kind if seed is None or kind == "identity" else f"random:{seed}",
+        "source": source,
+        "arch": arch_used,
+        "backend": backend.current(),
+        "timings": {"compile_s": compile_s, "kernel_s": run.kernel_seconds, "wall_s": wall},
+        "status_codes": {str(k): v for k, v in STATUS_TEXT.items()},
+        "n_points": int(x0.shape[0]),
+        "n_failed": int((final.status != 0).sum()),
+    }
+    return Result(arrays, meta)

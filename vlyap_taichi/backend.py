@@ -1,0 +1,65 @@
+"""One ``ti.init`` per process, with float64 and the offline cache; records the backend used."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+
+os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "0")
+os.environ.setdefault("TI_LOG_LEVEL", "warn")
+
+import taichi as ti  # noqa: E402
+
+ARCHS = ("cpu", "cuda", "vulkan", "auto")
+_state: dict[str, object] = {}
+
+
+class BackendError(RuntimeError):
+    """Taichi could not be initialised as asked (or was already initialised differently)."""
+
+
+def init(arch: str = "cpu", threads: int | None = None) -> str:
+    """Initialise Taichi once (float64, fast_math off, offline cache on); return the arch in use.
+
+    Later calls with the same request are no-ops; a different request after initialisation is
+    refused, since Taichi cannot be re-initialised without discarding compiled kernels.
+    """
+    if arch not in ARCHS:
+        raise BackendError(f"unknown arch '{arch}'; choose one of: {', '.join(ARCHS)}")
+    req = (arch, threads)
+    if "arch" in _state:
+        if _state["request"] != req and not (arch == "auto" or _state["request"][0] == arch and threads is None):
+            raise BackendError(
+                f"Taichi is already initialised with {_state['request']}, cannot switch to {req} in this process"
+            )
+        return str(_state["arch"])
+    kwargs: dict[str, object] = dict(default_fp=ti.f64, default_ip=ti.i32, fast_math=False, offline_cache=True)
+    if threads is not None:
+        if threads < 1:
+            raise BackendError(f"threads must be >= 1, got {threads}")
+        kwargs["cpu_max_num_threads"] = threads
+    target = {"cpu": ti.cpu, "cuda": ti.cuda, "vulkan": ti.vulkan, "auto": ti.gpu}[arch]
+    with contextlib.redirect_stdout(sys.stderr):  # ti.init prints a banner to stdout
+        ti.init(arch=target, **kwargs)
+    used = ti.lang.impl.current_cfg().arch
+    name = {ti.x64: "cpu", ti.arm64: "cpu", ti.cuda: "cuda", ti.vulkan: "vulkan"}.get(used, str(used))
+    _state.update(arch=name, request=req, threads=threads)
+    return name
+
+
+def current() -> dict[str, object]:
+    """{'arch': 'cpu'|'cuda'|..., 'requested': ..., 'threads': ...} of the initialised backend."""
+    if "arch" not in _state:
+        raise BackendError("Taichi is not initialised; call vlyap_taichi.backend.init() first")
+    return {
+        "arch": _state["arch"],
+        "requested": _state["request"][0],
+        "threads": _state["threads"],
+        "taichi": ".".join(map(str, ti.__version__)),
+    }
+
+
+def ensure() -> str:
+    """Initialise with the defaults if nobody has yet; return the arch in use."""
+    return str(_state["arch"]) if "arch" in _state else init()

@@ -1,0 +1,107 @@
+"""Integrators for the state together with its tangent frame, as data plus one Taichi step.
+
+References: classical RK4 (Kutta 1901; Hairer, Norsett & Wanner, *Solving ODEs I*, II.1) applied
+to the augmented system x' = f(x), Q' = J(x) Q, the variational equation of Benettin et al.
+(Meccanica 15, 1980). The model's right-hand side is evaluated once per stage inside a dynamic
+(non-unrolled) stage loop, so the model's code appears once in the compiled kernel: this keeps
+the 5-DOF kernel's compile time small.
+"""
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import taichi as ti
+
+
+@dataclass(frozen=True)
+class Integrator:
+    """A time-stepping method as data.
+
+    ``name`` is what the CLI and result metadata call it. ``zmax`` > 0 makes each thread choose
+    its own RK4 sub-step h <= dt with h * ||J(x)||_inf <= zmax (``||J||_inf`` bounds the
+    spectral radius, so the stiff wheel modes are resolved and RK4 stays inside its stability
+    region); ``zmax`` = 0 is fixed-step RK4 at dt.
+    """
+
+    name: str
+    zmax: float = 0.0
+    max_substeps: int = 200_000
+    description: str = ""
+
+    @property
+    def adaptive(self) -> bool:
+        return self.zmax > 0.0
+
+    def refined(self, factor: float = 4.0) -> "Integrator":
+        """The same method with ``zmax`` divided by ``factor`` (the step itself is refined by the caller)."""
+        return Integrator(self.name, self.zmax / factor, self.max_substeps * int(factor), self.description)
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "zmax": self.zmax,
+            "max_substeps": self.max_substeps,
+            "description": self.description,
+        }
+
+
+RK4 = Integrator("rk4", 0.0, description="classical RK4 at the fixed step dt (the paper's procedure)")
+RK4_RHO = Integrator(
+    "rk4-rho",
+    0.5,
+    description="RK4 with per-thread sub-steps h <= dt, h*||J||_inf <= zmax; Gram-Schmidt every sub-step",
+)
+INTEGRATORS: dict[str, Integrator] = {RK4.name: RK4, RK4_RHO.name: RK4_RHO}
+
+
+def make_rk4_step(rhs_jac: Callable[..., Any], n: int) -> Callable[..., Any]:
+    """A ``ti.func`` ``rk4_step(x, Q, p, h, adaptive, zmax)`` for the model ``rhs_jac``.
+
+    Returns ``(x1, Q1, trace_integral, h_used, rho)``: one classical RK4 step of the state and
+    the tangent frame, the integral of tr J over the step with the RK4 weights, the step taken and
+    the ||J(x)||_inf bound at the start state. With ``adaptive`` the step is
+    ``h / ceil(h ||J(x)||_inf / zmax)``.
+    """
+
+    @ti.func
+    def rk4_step(
+        x: ti.template(), Q: ti.template(), p: ti.template(), h: ti.f64, adaptive: ti.template(), zmax: ti.f64
+    ):
+        """One RK4 step of x' = f(x), Q' = J(x) Q (time in s); four (f, J) evaluations."""
+        xs = x
+        Qs = Q
+        dx = ti.Vector.zero(ti.f64, n)
+        dQ = ti.Matrix.zero(ti.f64, n, n)
+        tr = 0.0
+        hh = h
+        rho = 0.0
+        for stage in range(4):
+            f, J = rhs_jac(xs, p)
+            if stage == 0:
+                for r in ti.static(range(n)):
+                    row = 0.0
+                    for c in ti.static(range(n)):
+                        row += ti.abs(J[r, c])
+                    rho = ti.max(rho, row)
+                if ti.static(adaptive):
+                    if rho * hh > zmax:  # equal sub-steps that land on the end of the interval
+                        hh = hh / ti.ceil(rho * hh / zmax)
+            K = J @ Qs
+            wgt = 1.0 / 6.0
+            if stage == 1 or stage == 2:
+                wgt = 1.0 / 3.0
+            dx += wgt * f
+            dQ += wgt * K
+            trJ = 0.0
+            for r in ti.static(range(n)):
+                trJ += J[r, r]
+            tr += wgt * trJ
+            c = 0.5 * hh
+            if stage >= 2:
+                c = hh
+            xs = x + c * f
+            Qs = Q + c * K
+        return x + hh * dx, Q + hh * dQ, hh * tr, hh, rho
+
+    return rk4_step

@@ -1,0 +1,29 @@
+"""The model contract: a dimension, state names/units, and one Taichi function giving f and J."""
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+
+@dataclass(frozen=True, eq=False)
+class Model:
+    """One ODE model x' = f(x; p) as data.
+
+    ``rhs_jac`` is a ``ti.func`` ``(x: vec(n), p: vec(n_params)) -> (f: vec(n), J: mat(n, n))``
+    computing the right-hand side and its exact Jacobian together (they share every
+    transcendental). ``speed_index`` is the state index of the longitudinal speed vx (-1 when vx
+    is not a state); the kernel tracks min |vx| and sign changes of that component.
+    """
+
+    name: str
+    n: int
+    n_params: int
+    state_names: tuple[str, ...]
+    state_units: tuple[str, ...]
+    rhs_jac: Callable[..., Any] = field(repr=False)
+    speed_index: int = -1
+    description: str = ""
+    reference: str = ""
+
+    def __hash__(self) -> int:  # identity: one compiled kernel set per model object
+        return id(self)

@@ -1,0 +1,128 @@
+"""The result object and its ``.npz`` schema (atomic write, validated read).
+
+Schema (format "vlyap-result", version 1): per-point arrays with the grid shape (nvy, nw) or the
+points shape (N,) leading -- ``spectrum (..., n)``, ``lle``, ``lsum``, ``status``,
+``trace_mean``, ``x0 (..., n)``, ``final_state (..., n)``, diagnostics (``min_abs_vx``,
+``min_step``, ``vx_sign_changes``, ``rk4_steps``, ``fail_step``), intermediate spectra
+``snapshot_t (k,)`` / ``snapshot_spectrum (k, ..., n)`` / ``snapshot_trace_mean (k, ...)``; grid
+coordinates ``vy`` and ``w``; and ``meta``, a JSON string (model, parameters, integrator, dt,
+t_end, renorm, log_base, v_eps, initial_frame, arch, version, timings, status codes).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import tempfile
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+FORMAT = "vlyap-result"
+FORMAT_VERSION = 1
+
+
+class ResultError(ValueError):
+    """A file is not a readable vlyap result (one-line message)."""
+
+
+@dataclass
+class Result:
+    """Every array of a run plus its metadata; ``meta`` is JSON-serialisable."""
+
+    arrays: dict[str, np.ndarray]
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        return self.arrays[key]
+
+    def __contains__(self, key: str) -> bool:
+        return key in self.arrays
+
+    @property
+    def is_grid(self) -> bool:
+        return "vy" in self.arrays and "w" in self.arrays
+
+    @property
+    def failed(self) -> np.ndarray:
+        """Boolean mask of failed points."""
+        return self.arrays["status"] != 0
+
+    @property
+    def n_failed(self) -> int:
+        return int(self.failed.sum())
+
+    def save(self, path: str | Path) -> Path:
+        """Write atomically: a temporary file in the target directory, then rename."""
+        return save(self, path)
+
+
+def _atomic_write_bytes(path: Path, data: bytes) -> None:
+    directory = path.parent if str(path.parent) else Path(".")
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
+def save(result: Result, path: str | Path) -> Path:
+    """Write ``result`` as one ``.npz`` (atomic); returns the path written."""
+    path = Path(path)
+    meta = dict(result.meta)
+    meta.setdefault("format", FORMAT)
+    meta.setdefault("format_version", FORMAT_VERSION)
+    buf = io.BytesIO()
+    np.savez_compressed(buf, meta=np.array(json.dumps(meta, default=_json_default)), **result.arrays)
+    _atomic_write_bytes(path, buf.getvalue())
+    return path
+
+
+def _json_default(obj: Any) -> Any:
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, Path):
+        return str(obj)
+    raise TypeError(f"not JSON-serialisable: {type(obj).__name__}")
+
+
+def load(path: str | Path) -> Result:
+    """Read a vlyap result; a missing file or any other ``.npz`` is refused with a clear message."""
+    path = Path(path)
+    if not path.is_file():
+        raise ResultError(f"result file not found: {path}")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+    except (zipfile.BadZipFile, ValueError, OSError, EOFError) as exc:
+        raise ResultError(f"{path}: not a vlyap result file ({type(exc).__name__})") from None
+    if "meta" not in arrays:
+        raise ResultError(f"{path}: not a vlyap result file (no 'meta' entry)")
+    try:
+        meta = json.loads(str(arrays.pop("meta")))
+    except json.JSONDecodeError:
+        raise ResultError(f"{path}: not a vlyap result file (unreadable metadata)") from None
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+        raise ResultError(
+            f"{path}: not a vlyap result file (format is {meta.get('format')!r})"
+            if isinstance(meta, dict)
+            else f"{path}: not a vlyap result file"
+        )
+    if int(meta.get("format_version", 0)) > FORMAT_VERSION:
+        raise ResultError(f"{path}: result format version {meta['format_version']} is newer than this vlyap")
+    for key in ("spectrum", "lle", "lsum", "status"):
+        if key not in arrays:
+            raise ResultError(f"{path}: vlyap result lacks the '{key}' array")
+    return Result(arrays, meta)
