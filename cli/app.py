@@ -206,5 +206,8 @@ def main(argv: list[str] | None = None) -> int:
     return int(rv) if isinstance(rv, int) else 0
 
 
+# Command modules register themselves on `app` when imported (one module per command group).
+from . import commands  # noqa: E402,F401
+
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())

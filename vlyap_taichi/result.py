@@ -61,7 +61,7 @@ class Result:
         return save(self, path)
 
 
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
+def atomic_write_bytes(path: Path, data: bytes) -> None:
     directory = path.parent if str(path.parent) else Path(".")
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
     try:
@@ -84,7 +84,7 @@ def save(result: Result, path: str | Path) -> Path:
     meta.setdefault("format_version", FORMAT_VERSION)
     buf = io.BytesIO()
     np.savez_compressed(buf, meta=np.array(json.dumps(meta, default=_json_default)), **result.arrays)
-    _atomic_write_bytes(path, buf.getvalue())
+    atomic_write_bytes(path, buf.getvalue())
     return path
 
 
