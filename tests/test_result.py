@@ -94,3 +94,21 @@ def test_not_a_result(tmp_path):
     q.write_text("hello")
     with pytest.raises(ResultError, match="not a vlyap result"):
         load(q)
+
+
+def test_outcome_labels_and_region_metrics():
+    """2-DOF on the high road (sedan, limit oversteer): a stable core around straight driving and a
+    diverged outer region; 3-DOF: the same core recovers, outer points spin round (vx < 0)."""
+    from vlyap_taichi.regions import OUTCOME_DIVERGED, OUTCOME_SPUN, OUTCOME_STABLE
+
+    pts = np.array([[0.5, 0.05], [-1.0, -0.1], [-10.0, 1.0], [10.0, -1.0]])
+    r2 = compute(dof=2, points=pts, t_end=20.0)
+    assert r2["outcome"].tolist() == [OUTCOME_STABLE, OUTCOME_STABLE, OUTCOME_DIVERGED, OUTCOME_DIVERGED]
+    assert np.all(r2["lle"][:2] < 0) and np.all(r2["lle"][2:] > 0)
+    r3 = compute(dof=3, points=pts, t_end=20.0)
+    assert r3["outcome"].tolist() == [OUTCOME_STABLE, OUTCOME_STABLE, OUTCOME_SPUN, OUTCOME_SPUN]
+    assert np.all(r3["final_state"][2:, 2] < 0)
+    assert r3.meta["regions"]["n_stable"] == 2 and r3.meta["regions"]["stable_area"] is None
+    g = compute(dof=2, grid=Grid(nvy=5, nw=3), t_end=5.0)
+    m = g.meta["regions"]
+    assert m["stable_area"] == pytest.approx(m["n_stable"] * 5.0 * 1.0)

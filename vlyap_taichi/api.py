@@ -22,7 +22,9 @@ from .grid import PAPER_GRID, Grid, GridError, full_states, read_points
 from .integrators import INTEGRATORS, Integrator
 from .lyapunov import STATUS_TEXT, LyapunovRun, initial_frame, lyapunov_spectrum, steps_for
 from .models import VEHICLE_MODELS, Model
+from .models.evaluate import evaluate
 from .params import PARAM_NAMES, ModelParams, ParameterError, Road, Vehicle, apply_overrides, load_road, load_vehicle
+from .regions import OUTCOME_TEXT, outcome, region_metrics
 from .result import Result
 
 DEFAULTS: dict[str, Any] = dict(
@@ -240,6 +242,10 @@ def compute(
         g = grid or PAPER_GRID
         arrays["vy"] = g.vy
         arrays["w"] = g.w
+    xT = run.state()
+    f_final = evaluate(model, xT, pvec[0])[0] if int(dof) == 2 else None
+    arrays["outcome"] = outcome(int(dof), xT, final.status, diag["vx_sign_changes"], f_final).reshape(lead)
+    regions = region_metrics(arrays["outcome"], source.get("cell_area"))
 
     meta: dict[str, Any] = {
         "format": "vlyap-result",
@@ -280,5 +286,7 @@ def compute(
         "status_codes": {str(k): v for k, v in STATUS_TEXT.items()},
         "n_points": int(x0.shape[0]),
         "n_failed": int((final.status != 0).sum()),
+        "regions": regions,
+        "outcome_codes": {str(k): v for k, v in OUTCOME_TEXT.items()},
     }
     return Result(arrays, meta)
