@@ -20,7 +20,7 @@ from . import backend
 from ._version import __version__
 from .grid import PAPER_GRID, Grid, GridError, full_states, read_points
 from .integrators import INTEGRATORS, Integrator
-from .lyapunov import STATUS_TEXT, LyapunovRun, initial_frame, lyapunov_spectrum, steps_for
+from .lyapunov import STATUS_TEXT, LyapunovRun, Snapshot, initial_frame, lyapunov_spectrum, steps_for
 from .models import VEHICLE_MODELS, Model
 from .models.evaluate import evaluate
 from .params import PARAM_NAMES, ModelParams, ParameterError, Road, Vehicle, apply_overrides, load_road, load_vehicle
@@ -124,12 +124,59 @@ def validate_times(t_end: float, dt: float, renorm: int) -> int:
         raise InputError(str(exc)) from None
 
 
+def check_vx0(dof: int, vx0: float) -> None:
+    """The initial speed must be finite, and > 0 for the 2-DOF model (where vx is fixed)."""
+    if dof == 2 and not vx0 > 0:
+        raise InputError(f"the 2-DOF model needs --vx0 > 0 m/s (vx is fixed), got {vx0:g}")
+    if not math.isfinite(vx0):
+        raise InputError(f"--vx0 must be finite, got {vx0}")
+
+
+def model_info(model: Model, dof: int) -> dict[str, Any]:
+    """The ``meta["model"]`` record of a result."""
+    return {
+        "name": model.name,
+        "dof": dof,
+        "n": model.n,
+        "state_names": list(model.state_names),
+        "state_units": list(model.state_units),
+        "reference": model.reference,
+        "description": model.description,
+    }
+
+
 def warm_up(model: Model, integrator: Integrator, n_params: np.ndarray) -> float:
     """Compile (or load from the offline cache) the kernel for this model/method; seconds taken."""
     t0 = time.perf_counter()
     run = LyapunovRun(model, np.zeros((1, model.n)), n_params, dt=1e-9, integrator=integrator)
     run.advance(1)
     return time.perf_counter() - t0
+
+
+def point_arrays(
+    model: Model,
+    dof: int,
+    x0: np.ndarray,
+    final: Snapshot,
+    final_state: np.ndarray,
+    diag: Mapping[str, np.ndarray],
+    pvec: np.ndarray,
+) -> dict[str, np.ndarray]:
+    """The per-point arrays of one parameter case, flat (N, ...), in the result file's order:
+    spectrum, lle, lsum, status, trace_mean, x0, final_state, diagnostics, outcome."""
+    arrays: dict[str, np.ndarray] = {
+        "spectrum": final.spectrum,
+        "lle": final.spectrum[:, 0],
+        "lsum": final.spectrum.sum(axis=1),
+        "status": final.status.astype(np.int8),
+        "trace_mean": final.trace_mean,
+        "x0": x0,
+        "final_state": final_state,
+        **diag,
+    }
+    f_final = evaluate(model, final_state, pvec)[0] if dof == 2 else None
+    arrays["outcome"] = outcome(dof, final_state, final.status, diag["vx_sign_changes"], f_final)
+    return arrays
 
 
 def compute(
@@ -166,10 +213,7 @@ def compute(
     nsteps = validate_times(float(t_end), float(dt), int(renorm))
     base = parse_log_base(log_base)
     kind, seed = parse_frame(initial_frame_kind)
-    if int(dof) == 2 and not vx0 > 0:
-        raise InputError(f"the 2-DOF model needs --vx0 > 0 m/s (vx is fixed), got {vx0:g}")
-    if not math.isfinite(vx0):
-        raise InputError(f"--vx0 must be finite, got {vx0}")
+    check_vx0(int(dof), vx0)
     for t in snapshot_times:
         if not 0 < t <= t_end:
             raise InputError(f"snapshot time {t:g} s must lie in (0, t_end = {t_end:g}]")
@@ -222,18 +266,10 @@ def compute(
     snaps[t_end] = final
 
     n = model.n
-    diag = run.diagnostics()
-    arrays: dict[str, np.ndarray] = {
-        "spectrum": final.spectrum.reshape(*lead, n),
-        "lle": final.spectrum[:, 0].reshape(lead),
-        "lsum": final.spectrum.sum(axis=1).reshape(lead),
-        "status": final.status.reshape(lead).astype(np.int8),
-        "trace_mean": final.trace_mean.reshape(lead),
-        "x0": x0.reshape(*lead, n),
-        "final_state": run.state().reshape(*lead, n),
+    arrays = {
+        k: v.reshape(*lead, *v.shape[1:])
+        for k, v in point_arrays(model, int(dof), x0, final, run.state(), run.diagnostics(), pvec[0]).items()
     }
-    for k, v in diag.items():
-        arrays[k] = v.reshape(lead)
     if snap_ts:
         arrays["snapshot_t"] = np.array(snap_ts)
         arrays["snapshot_spectrum"] = np.stack([snaps[t].spectrum.reshape(*lead, n) for t in snap_ts])
@@ -242,9 +278,6 @@ def compute(
         g = grid or PAPER_GRID
         arrays["vy"] = g.vy
         arrays["w"] = g.w
-    xT = run.state()
-    f_final = evaluate(model, xT, pvec[0])[0] if int(dof) == 2 else None
-    arrays["outcome"] = outcome(int(dof), xT, final.status, diag["vx_sign_changes"], f_final).reshape(lead)
     regions = region_metrics(arrays["outcome"], source.get("cell_area"))
 
     meta: dict[str, Any] = {
@@ -252,15 +285,7 @@ def compute(
         "format_version": 1,
         "version": __version__,
         "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
-        "model": {
-            "name": model.name,
-            "dof": int(dof),
-            "n": n,
-            "state_names": list(model.state_names),
-            "state_units": list(model.state_units),
-            "reference": model.reference,
-            "description": model.description,
-        },
+        "model": model_info(model, int(dof)),
         "vehicle": mp.vehicle.name,
         "road": mp.road.name,
         "mu": mp.road.mu,

@@ -69,3 +69,23 @@ def region_metrics(outcome_labels: np.ndarray, cell_area: float | None) -> dict[
         "stable_fraction": n_stable / n if n else float("nan"),
         "stable_area": n_stable * cell_area if cell_area is not None else None,
     }
+
+
+def _median(values: np.ndarray) -> float:
+    values = values[np.isfinite(values)]
+    return float(np.median(values)) if values.size else float("nan")
+
+
+def stability_metrics(
+    outcome_labels: np.ndarray, lle: np.ndarray, lsum: np.ndarray, cell_area: float | None
+) -> dict[str, float | int | None]:
+    """:func:`region_metrics` plus the median LLE and exponent sum inside the stable region and
+    outside it (non-failed points only; NaN where a side is empty)."""
+    lab = np.asarray(outcome_labels)
+    inside = lab == OUTCOME_STABLE
+    outside = (lab != OUTCOME_STABLE) & (lab != OUTCOME_FAILED)
+    out = region_metrics(lab, cell_area)
+    for name, values in (("lle", np.asarray(lle)), ("lsum", np.asarray(lsum))):
+        out[f"{name}_median_stable"] = _median(values[inside])
+        out[f"{name}_median_unstable"] = _median(values[outside])
+    return out

@@ -76,15 +76,27 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
         raise
 
 
+def npz_bytes(arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> bytes:
+    """A compressed ``.npz`` (readable by ``np.load``) whose bytes depend only on the content:
+    fixed member timestamps, members in the given order, ``meta`` first as a JSON string."""
+    buf = io.BytesIO()
+    members = {"meta": np.array(json.dumps(meta, default=_json_default)), **arrays}
+    with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+        for name, arr in members.items():
+            info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            with zf.open(info, "w", force_zip64=True) as fh:
+                np.lib.format.write_array(fh, np.asanyarray(arr), allow_pickle=False)
+    return buf.getvalue()
+
+
 def save(result: Result, path: str | Path) -> Path:
     """Write ``result`` as one ``.npz`` (atomic); returns the path written."""
     path = Path(path)
     meta = dict(result.meta)
     meta.setdefault("format", FORMAT)
     meta.setdefault("format_version", FORMAT_VERSION)
-    buf = io.BytesIO()
-    np.savez_compressed(buf, meta=np.array(json.dumps(meta, default=_json_default)), **result.arrays)
-    atomic_write_bytes(path, buf.getvalue())
+    atomic_write_bytes(path, npz_bytes(result.arrays, meta))
     return path
 
 
@@ -98,8 +110,10 @@ def _json_default(obj: Any) -> Any:
     raise TypeError(f"not JSON-serialisable: {type(obj).__name__}")
 
 
-def load(path: str | Path) -> Result:
-    """Read a vlyap result; a missing file or any other ``.npz`` is refused with a clear message."""
+def load(path: str | Path, *, format: str = FORMAT) -> Result:
+    """Read a vlyap result; a missing file or any other ``.npz`` is refused with a clear message.
+
+    ``format`` names the expected ``meta["format"]`` (sweeps use "vlyap-sweep")."""
     path = Path(path)
     if not path.is_file():
         raise ResultError(f"result file not found: {path}")
@@ -114,7 +128,7 @@ def load(path: str | Path) -> Result:
         meta = json.loads(str(arrays.pop("meta")))
     except json.JSONDecodeError:
         raise ResultError(f"{path}: not a vlyap result file (unreadable metadata)") from None
-    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+    if not isinstance(meta, dict) or meta.get("format") != format:
         raise ResultError(
             f"{path}: not a vlyap result file (format is {meta.get('format')!r})"
             if isinstance(meta, dict)
