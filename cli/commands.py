@@ -2,3 +2,5 @@
 
 One line per module; keep the list sorted. `run` lives in app.py.
 """
+
+from . import sweep  # noqa: F401

@@ -1,0 +1,164 @@
+"""``vlyap sweep``: parameter studies over delta_f, vx0, road, DOF and vehicle (resumable)."""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import typer
+
+from .app import EXIT_INTERRUPTED, app, fail, log
+
+_LIST = "START:STOP:COUNT or a comma list"
+
+
+@app.command()
+def sweep(
+    delta: str = typer.Option("0", "--delta", help=f"Front-wheel steering angles delta_f [rad]: {_LIST}."),
+    vx0: str = typer.Option("30", "--vx0", help=f"Initial (2-DOF: fixed) speeds vx0 [m/s]: {_LIST}."),
+    road: str = typer.Option("high", "--road", help="Road preset(s), comma list: high (mu = 1.0), low (mu = 0.3)."),
+    dof: str = typer.Option("3", "--dof", help="Model(s), comma list of 2, 3, 5 (one kernel per DOF)."),
+    vehicle: str = typer.Option("sedan", "--vehicle", help="Vehicle preset(s) or .toml file(s), comma list."),
+    set_: list[str] = typer.Option([], "--set", help="Override one vehicle parameter, NAME=VALUE (repeatable)."),
+    vy_range: str = typer.Option("-10:10", "--vy-range", help="Grid: initial lateral speeds LOW:HIGH [m/s]."),
+    w_range: str = typer.Option("-1:1", "--w-range", help="Grid: initial yaw rates LOW:HIGH [rad/s]."),
+    nvy: int = typer.Option(81, "--nvy", help="Grid: vy points per case (>= 2)."),
+    nw: int = typer.Option(51, "--nw", help="Grid: yaw-rate points per case (>= 2)."),
+    t_end: float = typer.Option(100.0, "--t-end", help="Horizon T of every case [s]."),
+    dt: float = typer.Option(0.01, "--dt", help="Output / RK4 step [s]."),
+    renorm: int = typer.Option(1, "--renorm", help="Gram-Schmidt every N steps (rk4 method)."),
+    method: str = typer.Option("rk4", "--method", help="Integrator: rk4 or rk4-rho (as in `vlyap run`)."),
+    v_eps: float = typer.Option(0.0, "--v-eps", help="Low-speed floor of the slip denominators [m/s]."),
+    log_base: str = typer.Option("e", "--log-base", help="Exponents in 1/s (e) or bit/s (2)."),
+    out: Path = typer.Option(Path("vlyap-sweep"), "--out", help="Output directory (created; rerun to resume)."),
+    arch: str = typer.Option("cpu", "--arch", help="Taichi backend: cpu, cuda, vulkan or auto."),
+    threads: int | None = typer.Option(None, "--threads", help="CPU threads (default: all cores)."),
+    chunk_cases: int | None = typer.Option(
+        None, "--chunk-cases", help="Cases per kernel launch [default: from the memory and the backend]."
+    ),
+    scheduler: str | None = typer.Option(
+        None, "--scheduler", help="Dask scheduler ADDRESS (tcp://host:8786): run chunks there (needs [cluster])."
+    ),
+    netcdf: bool = typer.Option(False, "--netcdf", help="Also write DIR/sweep.nc through xarray (needs [xarray])."),
+    figures: bool = typer.Option(True, "--figures/--no-figures", help="Write the figures into DIR/figures."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+) -> None:
+    """Sweep the cartesian product of the given values, each case a full vy-w grid, all cases of
+    one DOF in one kernel launch; print per-case stability metrics and write DIR/sweep.npz."""
+    from vlyap_taichi import backend
+    from vlyap_taichi import sweep as sw
+    from vlyap_taichi.grid import Grid, parse_range
+    from vlyap_taichi.params import parse_set_options
+
+    if arch not in backend.ARCHS:
+        fail(f"unknown --arch '{arch}'; choose one of: {', '.join(backend.ARCHS)}")
+    if chunk_cases is not None and chunk_cases < 1:
+        fail(f"--chunk-cases must be >= 1, got {chunk_cases}")
+    if threads is not None and threads < 1:
+        fail(f"--threads must be >= 1, got {threads}")
+    grid = Grid(parse_range(vy_range, "vy-range"), parse_range(w_range, "w-range"), nvy, nw)
+    spec = sw.make_spec(
+        dof=dof, road=road, vehicle=vehicle, vx0=vx0, delta=delta, grid=grid, t_end=t_end, dt=dt,
+        renorm=renorm, method=method, log_base=log_base, v_eps=v_eps, overrides=parse_set_options(set_),
+    )  # fmt: skip
+    if netcdf:
+        _require("xarray", "--netcdf")
+    if scheduler is not None:
+        _require("distributed", "--scheduler")
+    target = sw.SweepDir.open(out, spec)  # refuses a mismatched or unwritable DIR before any work
+
+    t0 = time.perf_counter()
+    try:
+        res = sw.run_sweep(
+            spec, target, arch=arch, threads=threads, chunk_cases=chunk_cases, scheduler=scheduler, netcdf=netcdf,
+            progress=_progress(quiet), log=log,
+        )  # fmt: skip
+    except KeyboardInterrupt:
+        done = len(target.done_cases()) if target.path.is_dir() else 0
+        log(
+            f"vlyap sweep: interrupted; {done} of {len(spec.cases)} cases are stored in {out}; "
+            "rerun the same command to compute the rest"
+        )
+        raise typer.Exit(EXIT_INTERRUPTED) from None
+    ds = res.dataset
+    print(format_table(ds))
+    written = [str(res.path)]
+    if netcdf:
+        written.append(str(out / sw.NETCDF))
+    if figures:
+        from vlyap_taichi import sweep_plots
+
+        written += [str(p) for p in sweep_plots.write_figures(ds, out / "figures")]
+    arch_used = ", ".join(ds.meta["arch"])
+    log(
+        f"vlyap sweep: {len(spec.cases)} cases ({len(res.computed)} computed, {len(res.reused)} reused), "
+        f"kernel {res.kernel_s:.2f} s, wall {time.perf_counter() - t0:.2f} s [{arch_used}] -> {', '.join(written)}"
+    )
+    if scheduler is None and backend.current()["arch"] != arch and arch != "auto" and res.computed:
+        log(f"vlyap sweep: warning: asked for --arch {arch}, Taichi ran on {backend.current()['arch']}")
+
+
+def _require(module: str, what: str) -> None:
+    import importlib.util
+
+    if importlib.util.find_spec(module) is None:
+        extra = {"xarray": "xarray", "distributed": "cluster"}.get(module, module)
+        fail(f"{what} needs the '{module}' package: pip install 'vlyap-taichi[{extra}]'")
+
+
+def _progress(quiet: bool):
+    if quiet or not sys.stderr.isatty():
+        return None
+    start = time.perf_counter()
+
+    def show(done: float, total: int) -> None:
+        frac = min(done / total, 1.0) if total else 1.0
+        el = time.perf_counter() - start
+        eta = el / frac * (1 - frac) if frac > 0 else float("nan")
+        sys.stderr.write(f"\rsweep [{'#' * int(30 * frac):<30}] {done:6.2f}/{total} cases  ETA {eta:6.1f} s ")
+        if frac >= 1.0:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+    return show
+
+
+def format_table(ds) -> str:
+    """Per-case metrics, one row per case, then where the stable region disappears."""
+    import numpy as np
+
+    from vlyap_taichi.sweep import CASE_DIMS
+
+    m = ds.meta
+    unit = m["exponent_unit"]
+    shape = ds["stable_area"].shape
+    head = (
+        f"{'vehicle':<16} {'dof':>3} {'road':<5} {'vx0':>6} {'delta':>8} {'stable_area':>11} {'stable%':>7} "
+        f"{'LLE_in':>9} {'LLE_out':>9} {'sum_in':>9} {'sum_out':>9} {'failed':>6}"
+    )
+    units = (
+        f"{'':<16} {'':>3} {'':<5} {'m/s':>6} {'rad':>8} {'m/s*rad/s':>11} {'%':>7} "
+        f"{unit:>9} {unit:>9} {unit:>9} {unit:>9} {'points':>6}"
+    )
+    rows = [head, units]
+    for idx in np.ndindex(*shape):
+        veh, dof, road, vx, de = (ds[d][i] for d, i in zip(CASE_DIMS, idx, strict=True))
+        rows.append(
+            f"{str(veh):<16} {int(dof):>3} {str(road):<5} {vx:>6g} {de:>8.4g} {ds['stable_area'][idx]:>11.4g} "
+            f"{100 * ds['stable_fraction'][idx]:>7.2f} {ds['lle_median_stable'][idx]:>9.4g} "
+            f"{ds['lle_median_unstable'][idx]:>9.4g} {ds['lsum_median_stable'][idx]:>9.4g} "
+            f"{ds['lsum_median_unstable'][idx]:>9.4g} {int(ds['n_failed'][idx]):>6}"
+        )
+    if shape[-1] > 1:
+        for idx in np.ndindex(*shape[:-1]):
+            veh, dof, road, vx = (ds[d][i] for d, i in zip(CASE_DIMS[:-1], idx, strict=True))
+            v, last = ds["delta_vanish"][idx], ds["delta_last_stable"][idx]
+            if np.isfinite(v):
+                what = f"stable region gone at delta = {v:.4g} rad (last stable at {last:.4g} rad)"
+            elif ds["n_stable"][idx].any():
+                what = "the stable region does not disappear in the delta range"
+            else:
+                what = "no stable point at any delta"
+            rows.append(f"# {veh} {int(dof)}-DOF {road} vx0 = {vx:g} m/s: {what}")
+    return "\n".join(rows)

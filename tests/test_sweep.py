@@ -1,0 +1,324 @@
+"""Sweeps: value parsing, one launch over cases x points equal to separate runs, metrics, resume
+bit for bit, refusal of a changed parameter set, the CLI, figures, Dask, NetCDF and the GPU."""
+
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from vlyap_taichi.cli.app import main
+
+from vlyap_taichi import compute
+from vlyap_taichi import sweep as sw
+from vlyap_taichi.grid import Grid
+
+TINY = Grid(nvy=4, nw=3)
+TINY_CLI = ["--nvy", "4", "--nw", "3", "--t-end", "0.5"]
+
+
+def small_spec(**kw):
+    args = dict(dof=3, road="high", vx0="20,30", delta="0:0.02:2", grid=TINY, t_end=0.5)
+    args.update(kw)
+    return sw.make_spec(**args)
+
+
+def sha(path):
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+# -- parsing ------------------------------------------------------------------------------------
+
+
+def test_parse_values():
+    assert sw.parse_values("0:0.08:5", "delta") == pytest.approx((0.0, 0.02, 0.04, 0.06, 0.08))
+    assert sw.parse_values("20, 30,40", "vx0") == (20.0, 30.0, 40.0)
+    assert sw.parse_values("0.01", "delta") == (0.01,)
+    assert sw.parse_values("0.01:0.01:1", "delta") == (0.01,)
+    assert sw.parse_values([1, 2], "vx0") == (1.0, 2.0)
+    assert sw.parse_dofs("2,5") == (2, 5) and sw.parse_names("high, low", "road") == ("high", "low")
+
+
+@pytest.mark.parametrize(
+    "text, msg",
+    [
+        ("", "is empty"),
+        ("0:1", "START:STOP:COUNT"),
+        ("0:1:2:3", "START:STOP:COUNT"),
+        ("0:1:0", "COUNT must be >= 1"),
+        ("0:1:-2", "COUNT must be >= 1"),
+        ("0:1:x", "COUNT must be a whole number"),
+        ("0:1:2.5", "COUNT must be a whole number"),
+        ("0:1:1", "COUNT 1"),
+        ("0.1:0.1:3", "empty range"),
+        ("a:1:3", "'a' is not a number"),
+        ("1,,2", "empty item"),
+        ("1,x", "'x' is not a number"),
+        ("1,1", "twice"),
+        ("nan", "finite"),
+    ],
+)
+def test_parse_values_refuses(text, msg):
+    with pytest.raises(sw.SweepError, match=msg):
+        sw.parse_values(text, "delta")
+
+
+# -- numerics -----------------------------------------------------------------------------------
+
+
+def test_one_launch_equals_separate_runs_bit_for_bit(tmp_path):
+    """Each case of a batched launch is bit-identical to `compute` on that case alone."""
+    spec = small_spec()
+    res = sw.run_sweep(spec, tmp_path / "s")
+    assert res.chunk_cases == {3: 4} and res.computed == [0, 1, 2, 3]
+    ds = res.dataset
+    assert ds["lle"].shape == (1, 1, 1, 2, 2, 4, 3) and ds["spectrum"].shape == (1, 1, 1, 2, 2, 4, 3, 3)
+    assert ds.meta["dims"]["spectrum"] == ["vehicle", "dof", "road", "vx0", "delta", "vy", "w", "exponent"]
+    assert ds.meta["swept"] == ["vx0", "delta"]
+    assert np.array_equal(ds["delta"], [0.0, 0.02]) and np.array_equal(ds["vx0"], [20.0, 30.0])
+    for c in spec.cases:
+        one = compute(dof=3, road="high", vx0=c.vx0, delta=c.delta, grid=TINY, t_end=0.5)
+        for key in ("spectrum", "lle", "lsum", "status", "trace_mean", "x0", "final_state", "outcome", "rk4_steps"):
+            assert np.array_equal(ds[key][c.pos], one[key], equal_nan=True), (c, key)
+        for k in ("stable_area", "stable_fraction", "n_stable"):
+            assert ds[k][c.pos] == one.meta["regions"][k]
+    assert sw.load_sweep(tmp_path / "s").meta == json.loads(json.dumps(ds.meta))
+
+
+def test_mixed_dofs_grouped_and_padded(tmp_path):
+    """2- and 5-DOF in one sweep: one launch per DOF; vector arrays padded with NaN."""
+    spec = sw.make_spec(dof="2,5", road="low", vx0=25, delta="0,0.01", grid=TINY, t_end=0.02, dt=0.001)
+    assert sw.plan_chunks(spec, range(4), 8) == [[0, 1], [2, 3]]
+    ds = sw.run_sweep(spec, tmp_path / "m", chunk_cases=8).dataset
+    spec2 = ds["spectrum"][0]  # (dof, road, vx0, delta, vy, w, 5)
+    assert np.all(np.isnan(spec2[0, ..., 2:])) and np.all(np.isfinite(spec2[0, ..., :2]))
+    assert np.all(np.isfinite(spec2[1]))
+    one = compute(dof=5, road="low", vx0=25, delta=0.01, grid=TINY, t_end=0.02, dt=0.001)
+    assert np.array_equal(ds["spectrum"][0, 1, 0, 0, 1], one["spectrum"])
+    assert np.array_equal(ds["x0"][0, 1, 0, 0, 1], one["x0"])  # free-rolling wheels follow delta
+
+
+def test_vanishing_delta():
+    assert sw.vanishing_delta([0.0, 0.01, 0.02, 0.03], [50, 10, 0, 0]) == (0.02, 0.01)
+    assert sw.vanishing_delta([0.03, 0.0, 0.02, 0.01], [0, 50, 0, 10]) == (0.02, 0.01)  # any order
+    assert all(np.isnan(sw.vanishing_delta([0.0, 0.01], [5, 3])))
+    assert all(np.isnan(sw.vanishing_delta([0.0, 0.01], [0, 0])))
+
+
+def test_metrics_inside_outside(tmp_path):
+    spec = sw.make_spec(dof=2, road="high", vx0=30, delta="0,0.03", grid=Grid(nvy=9, nw=5), t_end=20.0)
+    ds = sw.run_sweep(spec, tmp_path / "d").dataset
+    n = ds["n_stable"][0, 0, 0, 0]
+    assert 0 < n[0] < 45 and n[1] == 0  # stable region at delta = 0, gone by 0.03 rad
+    assert ds["delta_vanish"][0, 0, 0, 0] == 0.03 and ds["delta_last_stable"][0, 0, 0, 0] == 0.0
+    assert ds["stable_area"][0, 0, 0, 0, 0] == pytest.approx(n[0] * spec.grid.cell_area)
+    lle, lab = ds["lle"][0, 0, 0, 0, 0], ds["outcome"][0, 0, 0, 0, 0]
+    assert ds["lle_median_stable"][0, 0, 0, 0, 0] == np.median(lle[lab == 0])
+    assert ds["lle_median_stable"][0, 0, 0, 0, 0] < 0 < ds["lle_median_unstable"][0, 0, 0, 0, 0]
+    assert np.isnan(ds["lle_median_stable"][0, 0, 0, 0, 1])
+
+
+# -- resume -------------------------------------------------------------------------------------
+
+
+def test_resume_after_interruption_is_bit_identical(tmp_path):
+    spec = small_spec()
+    full = sw.run_sweep(spec, tmp_path / "full", chunk_cases=2)
+    calls = []
+
+    def interrupt(done, total):
+        calls.append(done)
+        if done > 2:  # inside the second chunk, before it is stored
+            raise KeyboardInterrupt
+
+    out = tmp_path / "part"
+    with pytest.raises(KeyboardInterrupt):
+        sw.run_sweep(spec, out, chunk_cases=2, progress=interrupt)
+    assert sorted(p.name for p in (out / "cases").iterdir()) == ["c00000.npz", "c00001.npz"]
+    assert not (out / "sweep.npz").exists()
+    man = json.loads((out / "manifest.json").read_text())
+    assert [c["done"] for c in man["cases"]] == [True, True, False, False]
+    # a killed writer leaves a temporary file; a damaged case file is recomputed
+    (out / "cases" / ".c00002.npz.abc.tmp").write_bytes(b"partial")
+    (out / "cases" / "c00001.npz").write_bytes(b"damaged")
+    again = sw.run_sweep(spec, out, chunk_cases=3)
+    assert again.reused == [0] and again.computed == [1, 2, 3]
+    assert sha(out / "sweep.npz") == sha(full.path)
+    # once complete, a rerun computes nothing and rewrites the same bytes
+    third = sw.run_sweep(spec, out)
+    assert third.computed == [] and sha(out / "sweep.npz") == sha(full.path)
+    assert json.loads((out / "manifest.json").read_text())["complete"] is True
+
+
+def test_changed_parameters_refused(tmp_path):
+    out = tmp_path / "s"
+    sw.run_sweep(small_spec(), out)
+    before = {p: p.stat().st_mtime_ns for p in out.rglob("*")}
+    with pytest.raises(sw.SweepError, match=r"holds a sweep with other settings \(delta .* there vs .* now"):
+        sw.SweepDir.open(out, small_spec(delta="0:0.04:2"))
+    with pytest.raises(sw.SweepError, match="other settings"):
+        sw.SweepDir.open(out, small_spec(t_end=1.0))
+    assert {p: p.stat().st_mtime_ns for p in out.rglob("*")} == before
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "x.txt").write_text("x")
+    with pytest.raises(sw.SweepError, match="not empty and holds no sweep"):
+        sw.SweepDir.open(tmp_path / "other", small_spec())
+
+
+# -- CLI ----------------------------------------------------------------------------------------
+
+
+def test_cli_sweep_table_dataset_figures(tmp_path, capfd):
+    out = tmp_path / "study"
+    common = ["sweep", "--dof", "2", "--road", "high,low", "--vx0", "30", *TINY_CLI, "--out", str(out)]
+    args = [*common, "--delta", "0:0.03:2"]
+    assert main(args) == 0
+    cap = capfd.readouterr()
+    lines = cap.out.strip().splitlines()
+    assert lines[0].split()[:5] == ["vehicle", "dof", "road", "vx0", "delta"] and "m/s*rad/s" in lines[1]
+    assert len([ln for ln in lines if ln.startswith("sedan")]) == 4
+    assert "2-DOF 4 case(s) = 48 points" in cap.err and "4 cases (4 computed, 0 reused)" in cap.err
+    ds = sw.load_sweep(out)
+    assert ds["lle"].shape == (1, 1, 2, 1, 2, 4, 3) and list(ds["road"]) == ["high", "low"]
+    figs = sorted(p.name for p in (out / "figures").iterdir())
+    assert figs == ["lle-maps-sedan-2dof-high.png", "lle-maps-sedan-2dof-low.png", "stable-area.png"]
+    assert all((out / "figures" / f).read_bytes()[:4] == b"\x89PNG" for f in figs)
+    # rerun: nothing to compute, same dataset
+    digest = sha(out / "sweep.npz")
+    assert main([*args, "--no-figures"]) == 0
+    assert "(0 computed, 4 reused)" in capfd.readouterr().err and sha(out / "sweep.npz") == digest
+    # a different parameter set under the same DIR: one line, exit 2, nothing touched
+    assert main([*common, "--delta", "0:0.05:2"]) == 2
+    err = capfd.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "holds a sweep with other settings" in err[0] and "delta" in err[0]
+    assert sha(out / "sweep.npz") == digest
+
+
+@pytest.mark.parametrize(
+    "args, msg",
+    [
+        (["--delta", "0:0.1"], "START:STOP:COUNT"),
+        (["--delta", "0:0.1:0"], "COUNT must be >= 1"),
+        (["--delta", ""], "is empty"),
+        (["--vx0", "20,,30"], "empty item"),
+        (["--vx0", "fast"], "not a number"),
+        (["--dof", "2,4"], "unknown --dof 4"),
+        (["--dof", "two"], "not a whole number"),
+        (["--road", "high,ice"], "unknown road 'ice'"),
+        (["--road", "high,high"], "twice"),
+        (["--vehicle", "truck"], "unknown vehicle 'truck'"),
+        (["--delta", "0,1.6"], "|delta| < pi/2"),
+        (["--dof", "2", "--vx0", "0,10"], "needs --vx0 > 0"),
+        (["--set", "delta=0.1"], "not allowed in a sweep"),
+        (["--nvy", "1"], "--nvy must be >= 2"),
+        (["--dt", "0"], "--dt must be > 0"),
+        (["--chunk-cases", "0"], "--chunk-cases must be >= 1"),
+        (["--arch", "tpu"], "unknown --arch"),
+        (["--method", "euler"], "unknown method"),
+    ],
+)
+def test_cli_bad_input_one_line_exit_2(tmp_path, capfd, args, msg):
+    out = tmp_path / "s"
+    assert main(["sweep", *TINY_CLI, *args, "--out", str(out)]) == 2
+    err = capfd.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and msg in err[0] and err[0].startswith("vlyap: error:"), err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_cli_unwritable_out(tmp_path, capfd):
+    assert main(["sweep", *TINY_CLI, "--out", str(tmp_path / "missing" / "s")]) == 2
+    assert "parent does not exist" in capfd.readouterr().err
+    (tmp_path / "f").write_text("")
+    assert main(["sweep", *TINY_CLI, "--out", str(tmp_path / "f")]) == 2
+    assert "is not a directory" in capfd.readouterr().err
+    if os.geteuid() != 0:  # root may write anywhere
+        ro = tmp_path / "ro"
+        ro.mkdir(mode=0o500)
+        assert main(["sweep", *TINY_CLI, "--out", str(ro / "s")]) == 2
+        assert "permission denied" in capfd.readouterr().err
+
+
+def test_cli_interrupt_exit_130_keeps_finished_cases(tmp_path, capfd, monkeypatch):
+    real = sw.compute_cases
+    calls = []
+
+    def flaky(*a, **k):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real(*a, **k)
+
+    monkeypatch.setattr(sw, "compute_cases", flaky)
+    out = tmp_path / "s"
+    args = ["sweep", "--delta", "0,0.01,0.02", *TINY_CLI, "--chunk-cases", "1", "--no-figures", "--out", str(out)]
+    assert main(args) == 130
+    assert "1 of 3 cases are stored" in capfd.readouterr().err
+    monkeypatch.setattr(sw, "compute_cases", real)
+    assert main(args) == 0
+    assert "(2 computed, 1 reused)" in capfd.readouterr().err
+
+
+# -- optional extras ----------------------------------------------------------------------------
+
+
+def test_netcdf_round_trip(tmp_path):
+    xr = pytest.importorskip("xarray")
+    pytest.importorskip("netCDF4")
+    res = sw.run_sweep(small_spec(), tmp_path / "s", netcdf=True)
+    ds = xr.open_dataset(tmp_path / "s" / "sweep.nc")
+    assert ds["lle"].dims == ("vehicle", "dof", "road", "vx0", "delta", "vy", "w")
+    assert np.array_equal(ds["lle"].values, res.dataset["lle"], equal_nan=True)
+    assert ds["stable_area"].attrs["units"] == "m/s*rad/s"
+    assert json.loads(ds.attrs["meta"])["format"] == "vlyap-sweep"
+    ds.close()
+
+
+def test_dask_local_cluster_identical(tmp_path):
+    """Chunks on a LocalCluster with 2 worker processes give the in-process dataset, bit for bit."""
+    pytest.importorskip("distributed")
+    from distributed import LocalCluster
+
+    spec = small_spec()
+    local = sw.run_sweep(spec, tmp_path / "local", chunk_cases=1)
+    with LocalCluster(n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None) as cluster:
+        remote = sw.run_sweep(spec, tmp_path / "dask", chunk_cases=1, scheduler=cluster.scheduler_address)
+    assert remote.computed == [0, 1, 2, 3]
+    assert sha(remote.path) == sha(local.path)
+    man = json.loads((tmp_path / "dask" / "manifest.json").read_text())
+    assert len({c["pid"] for c in man["cases"]}) == 2 and os.getpid() not in {c["pid"] for c in man["cases"]}
+    assert man["runs"][-1]["scheduler"] == cluster.scheduler_address
+
+
+_GPU_SCRIPT = """
+import sys
+from vlyap_taichi import backend, sweep as sw
+from vlyap_taichi.grid import Grid
+if backend.init("cuda") != "cuda":
+    sys.exit(77)
+spec = sw.make_spec(dof="2,3", road="high", vx0="20,30", delta="0:0.02:3", grid=Grid(nvy=9, nw=7), t_end=5.0)
+sw.run_sweep(spec, sys.argv[1], arch="cuda")
+"""
+
+
+@pytest.mark.gpu
+@pytest.mark.skipif(shutil.which("nvidia-smi") is None, reason="needs an NVIDIA GPU")
+def test_cuda_sweep_matches_cpu(tmp_path):
+    """`--arch cuda` on a small sweep agrees with the CPU to 1e-9 relative (float64)."""
+    proc = subprocess.run([sys.executable, "-c", _GPU_SCRIPT, str(tmp_path / "gpu")], capture_output=True, text=True)
+    if proc.returncode == 77:
+        pytest.skip("Taichi could not start on CUDA")
+    assert proc.returncode == 0, proc.stderr
+    spec = sw.make_spec(dof="2,3", road="high", vx0="20,30", delta="0:0.02:3", grid=Grid(nvy=9, nw=7), t_end=5.0)
+    cpu = sw.run_sweep(spec, tmp_path / "cpu").dataset
+    gpu = sw.load_sweep(tmp_path / "gpu")
+    assert gpu.meta["arch"] == ["cuda"]
+    for key in ("spectrum", "lsum", "trace_mean", "final_state"):
+        a, b = cpu[key], gpu[key]
+        assert np.array_equal(np.isnan(a), np.isnan(b)), key
+        ok = np.isfinite(a)
+        assert np.all(np.abs(a[ok] - b[ok]) <= 1e-9 * np.maximum(np.abs(a[ok]), 1.0)), key
+    assert np.array_equal(cpu["outcome"], gpu["outcome"])
