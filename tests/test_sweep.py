@@ -102,6 +102,16 @@ def test_mixed_dofs_grouped_and_padded(tmp_path):
     assert np.array_equal(ds["x0"][0, 1, 0, 0, 1], one["x0"])  # free-rolling wheels follow delta
 
 
+def test_chunk_size_bounded_by_memory():
+    assert sw.auto_chunk_cases(4131, 3, "cpu", memory=16 << 30) == 65_536 // 4131  # 15 paper grids per launch
+    assert sw.auto_chunk_cases(4131, 3, "cuda", memory=16 << 30) == 4_194_304 // 4131
+    small = 40 * 4131 * sw.bytes_per_point(5)  # a quarter of it holds 10 cases
+    assert sw.auto_chunk_cases(4131, 5, "cuda", memory=small) == 10
+    assert sw.auto_chunk_cases(4131, 5, "cuda", memory=1000) == 1  # never less than one case
+    spec = small_spec()
+    assert sw.plan_chunks(spec, [0, 1, 2, 3], 3) == [[0, 1, 2], [3]]
+
+
 def test_vanishing_delta():
     assert sw.vanishing_delta([0.0, 0.01, 0.02, 0.03], [50, 10, 0, 0]) == (0.02, 0.01)
     assert sw.vanishing_delta([0.03, 0.0, 0.02, 0.01], [0, 50, 0, 10]) == (0.02, 0.01)  # any order
@@ -286,6 +296,9 @@ def test_dask_local_cluster_identical(tmp_path):
     local = sw.run_sweep(spec, tmp_path / "local", chunk_cases=1)
     with LocalCluster(n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None) as cluster:
         remote = sw.run_sweep(spec, tmp_path / "dask", chunk_cases=1, scheduler=cluster.scheduler_address)
+        cli = ["sweep", "--vx0", "20,30", "--delta", "0:0.02:2", *TINY_CLI, "--no-figures", "--chunk-cases", "2"]
+        assert main([*cli, "--scheduler", cluster.scheduler_address, "--out", str(tmp_path / "cli")]) == 0
+    assert sha(tmp_path / "cli" / "sweep.npz") == sha(local.path)
     assert remote.computed == [0, 1, 2, 3]
     assert sha(remote.path) == sha(local.path)
     man = json.loads((tmp_path / "dask" / "manifest.json").read_text())
