@@ -24,6 +24,7 @@ with a file identical to that of an uninterrupted one.
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
 import hashlib
 import itertools
@@ -824,71 +825,78 @@ def run_sweep(
     sd = out if isinstance(out, SweepDir) else SweepDir.open(out, spec)
     if chunk_cases is not None and chunk_cases < 1:
         raise SweepError(f"--chunk-cases must be >= 1, got {chunk_cases}")
-    sd.create()
-    assert sd.manifest is not None
     done = sd.done_cases()
     todo = [c.index for c in spec.cases if c.index not in set(done)]
-    for entry in sd.manifest["cases"]:  # the files are the truth (a kill may have beaten the manifest)
-        entry["done"] = entry["index"] in set(done)
-    if todo and scheduler is None:
-        arch_name = backend.init(arch, threads) if arch is not None else backend.ensure()
-    else:
-        arch_name = arch or "cpu"
-    per_dof = {d: sum(c.dof == d for c in spec.cases) for d in spec.dofs}
-    chunks_by_dof = {
-        d: min(per_dof[d], chunk_cases or auto_chunk_cases(spec.points_per_case, get_model(d).n, arch_name))
-        for d in spec.dofs
-    }
-    chunks = plan_chunks(spec, todo, chunks_by_dof)
-    run_entry: dict[str, Any] = {
-        "started": _now(),
-        "computed": len(todo),
-        "reused": len(done),
-        "chunk_cases": {str(d): k for d, k in chunks_by_dof.items()},
-        "points_per_launch": {str(d): k * spec.points_per_case for d, k in chunks_by_dof.items()},
-        "scheduler": scheduler,
-        "arch": arch_name,
-    }
-    if log is not None:
-        log(_plan_line(spec, done, todo, chunks_by_dof, scheduler))
-    n_total = len(spec.cases)
-    finished = len(done)
-    kernel_s = 0.0
+    with contextlib.ExitStack() as stack:
+        client = None
+        if scheduler is not None and todo:  # connect before anything is written
+            client = connect(scheduler)
+            stack.callback(client.close)
+        sd.create()
+        assert sd.manifest is not None
+        for entry in sd.manifest["cases"]:  # the files are the truth (a kill may have beaten the manifest)
+            entry["done"] = entry["index"] in set(done)
+        if todo and scheduler is None:
+            arch_name = backend.init(arch, threads) if arch is not None else backend.ensure()
+        else:
+            arch_name = arch or "cpu"
+        per_dof = {d: sum(c.dof == d for c in spec.cases) for d in spec.dofs}
+        chunks_by_dof = {
+            d: min(per_dof[d], chunk_cases or auto_chunk_cases(spec.points_per_case, get_model(d).n, arch_name))
+            for d in spec.dofs
+        }
+        chunks = plan_chunks(spec, todo, chunks_by_dof)
+        run_entry: dict[str, Any] = {
+            "started": _now(),
+            "computed": len(todo),
+            "reused": len(done),
+            "chunk_cases": {str(d): k for d, k in chunks_by_dof.items()},
+            "points_per_launch": {str(d): k * spec.points_per_case for d, k in chunks_by_dof.items()},
+            "scheduler": scheduler,
+            "arch": arch_name,
+        }
+        if log is not None:
+            log(_plan_line(spec, done, todo, chunks_by_dof, scheduler))
+        n_total = len(spec.cases)
+        finished = len(done)
+        kernel_s = 0.0
 
-    def stored(outputs: list[CaseOutput]) -> None:
-        nonlocal finished, kernel_s
-        sd.store(outputs)
-        finished += len(outputs)
-        kernel_s += outputs[0].info["kernel_s"]
-        if progress is not None:
-            progress(float(finished), n_total)
+        def stored(outputs: list[CaseOutput]) -> None:
+            nonlocal finished, kernel_s
+            sd.store(outputs)
+            finished += len(outputs)
+            kernel_s += outputs[0].info["kernel_s"]
+            if progress is not None:
+                progress(float(finished), n_total)
 
-    def within(k0: int, kn: int) -> Callable[[float, float], None] | None:
-        if progress is None:
-            return None
-        return lambda t, t_end: progress(k0 + kn * t / t_end, n_total)
+        def within(k0: int, kn: int) -> Callable[[float, float], None] | None:
+            if progress is None:
+                return None
+            return lambda t, t_end: progress(k0 + kn * t / t_end, n_total)
 
-    if chunks and scheduler is None:
-        for ids in chunks:
-            stored(compute_cases(spec, ids, arch, threads, chunk_steps, within(finished, len(ids))))
-    elif chunks:
-        _run_on_dask(spec, chunks, scheduler, arch, threads, chunk_steps, stored)
-    run_entry["finished"] = _now()
-    sd.manifest["runs"].append(run_entry)
+        if chunks and scheduler is None:
+            for ids in chunks:
+                stored(compute_cases(spec, ids, arch, threads, chunk_steps, within(finished, len(ids))))
+        elif chunks:
+            _run_on_dask(client, spec, chunks, arch, threads, chunk_steps, stored)
+        run_entry["finished"] = _now()
+        sd.manifest["runs"].append(run_entry)
 
-    arrays = {i: sd.load_case(i) for i in range(n_total)}
-    missing = [i for i, a in arrays.items() if a is None]
-    if missing:  # pragma: no cover - a case file vanished or was replaced while we ran
-        raise SweepError(f"{len(missing)} case file(s) in {sd.path / CASES_DIR} are missing or unreadable; rerun")
-    arches = [sd.manifest["cases"][i].get("arch", arch_name) for i in range(n_total)]
-    dataset = assemble(spec, arrays, arches)  # type: ignore[arg-type]
-    data = dataset_bytes(dataset)
-    atomic_write_bytes(sd.dataset_path, data)
-    if netcdf:
-        write_netcdf(dataset, sd.path / NETCDF)
-    sd.manifest.update(complete=True, dataset=DATASET, dataset_sha256=hashlib.sha256(data).hexdigest())
-    sd.write_manifest()
-    return SweepRun(dataset, sd.dataset_path, todo, done, chunks_by_dof, time.perf_counter() - t0, kernel_s, scheduler)
+        arrays = {i: sd.load_case(i) for i in range(n_total)}
+        missing = [i for i, a in arrays.items() if a is None]
+        if missing:  # pragma: no cover - a case file vanished or was replaced while we ran
+            raise SweepError(f"{len(missing)} case file(s) in {sd.path / CASES_DIR} are missing or unreadable; rerun")
+        arches = [sd.manifest["cases"][i].get("arch", arch_name) for i in range(n_total)]
+        dataset = assemble(spec, arrays, arches)  # type: ignore[arg-type]
+        data = dataset_bytes(dataset)
+        atomic_write_bytes(sd.dataset_path, data)
+        if netcdf:
+            write_netcdf(dataset, sd.path / NETCDF)
+        sd.manifest.update(complete=True, dataset=DATASET, dataset_sha256=hashlib.sha256(data).hexdigest())
+        sd.write_manifest()
+        return SweepRun(
+            dataset, sd.dataset_path, todo, done, chunks_by_dof, time.perf_counter() - t0, kernel_s, scheduler
+        )
 
 
 def _plan_line(spec: SweepSpec, done: list[int], todo: list[int], chunks: dict[int, int], scheduler: str | None) -> str:
@@ -906,29 +914,32 @@ def _plan_line(spec: SweepSpec, done: list[int], todo: list[int], chunks: dict[i
     )
 
 
+def connect(scheduler: str) -> Any:
+    """A ``dask.distributed.Client`` for the scheduler at ``scheduler`` (one-line error if not)."""
+    try:
+        from dask.distributed import Client
+    except ImportError:
+        raise SweepError("--scheduler needs Dask: pip install 'vlyap-taichi[cluster]'") from None
+    try:
+        return Client(scheduler, timeout="20s", set_as_default=False)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise SweepError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
+
+
 def _run_on_dask(
+    client: Any,
     spec: SweepSpec,
     chunks: list[list[int]],
-    scheduler: Any,
     arch: str | None,
     threads: int | None,
     chunk_steps: int,
     stored: Callable[[list[CaseOutput]], None],
 ) -> None:
     """Send each chunk to the cluster as one task; store results as they come back."""
-    try:
-        from dask.distributed import Client, as_completed
-    except ImportError:
-        raise SweepError("--scheduler needs Dask: pip install 'vlyap-taichi[cluster]'") from None
-    try:
-        client = Client(scheduler, timeout="20s", set_as_default=False)
-    except (OSError, TimeoutError, ValueError) as exc:
-        raise SweepError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
-    try:
-        futures = [
-            client.submit(compute_cases, spec, ids, arch or "cpu", threads, chunk_steps, pure=False) for ids in chunks
-        ]
-        for fut in as_completed(futures, loop=client.loop):
-            stored(fut.result())
-    finally:
-        client.close()
+    from dask.distributed import as_completed
+
+    futures = [
+        client.submit(compute_cases, spec, ids, arch or "cpu", threads, chunk_steps, pure=False) for ids in chunks
+    ]
+    for fut in as_completed(futures, loop=client.loop):
+        stored(fut.result())
