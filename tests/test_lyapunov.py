@@ -92,6 +92,8 @@ def _trace_gap(dof, dt, grid, t_end, **kw):
 
     (For 2-DOF points that diverge on the low road the tyres saturate and the sum itself is only
     ~0.004 1/s while lambda_1 ~ 0.03 1/s; there the spectrum's scale is the meaningful one.)"""
+    kw.setdefault("method", "rk4")  # the paper's fixed-step procedure (issue 2)
+    kw.setdefault("v_eps", 0.0)
     res = compute(dof=dof, road=kw.pop("road", "high"), grid=grid, t_end=t_end, dt=dt, **kw)
     assert res.n_failed == 0
     scale = np.maximum(np.abs(res["trace_mean"]), np.abs(res["spectrum"]).max(axis=-1))
@@ -125,7 +127,7 @@ def test_sum_equals_trace_mean(dof, road, grid):
 
 def test_sum_equals_trace_mean_5dof_fine_step():
     pts = np.array([[0.5, 0.05], [-1.0, 0.1], [1.5, -0.1], [0.0, 0.2]])
-    res = compute(dof=5, road="high", points=pts, t_end=10.0, dt=0.0005)
+    res = compute(dof=5, road="high", points=pts, t_end=10.0, dt=0.0005, method="rk4", v_eps=0.0)
     assert res.n_failed == 0
     gap = np.abs(res["lsum"] - res["trace_mean"]) / np.abs(res["trace_mean"])
     assert gap.max() <= 1e-5

@@ -23,8 +23,12 @@ def test_schema_shapes(small_result):
     assert np.array_equal(r["lle"], r["spectrum"][..., 0])
     assert np.allclose(r["lsum"], r["spectrum"].sum(-1))
     assert np.all(np.diff(r["spectrum"], axis=-1) <= 0)  # descending
-    assert r["snapshot_spectrum"].shape == (2, 4, 3, 3)
+    k = len(r["snapshot_t"])
+    assert {1.0, 2.0} <= set(r["snapshot_t"].tolist()) and r["snapshot_t"][-1] == 2.0
+    assert r["snapshot_spectrum"].shape == (k, 4, 3, 3)
     assert np.array_equal(r["snapshot_spectrum"][-1], r["spectrum"])
+    for key in ("lle_slope", "lle_intercept", "neutral"):
+        assert r[key].shape == (4, 3), key
 
 
 def test_meta_records_everything(small_result):

@@ -18,6 +18,7 @@ import numpy as np
 
 from . import backend
 from ._version import __version__
+from .finite_time import asymptotic_fit, diagnostic_times, neutral
 from .grid import PAPER_GRID, Grid, GridError, full_states, read_points
 from .integrators import INTEGRATORS, Integrator
 from .lyapunov import STATUS_TEXT, LyapunovRun, initial_frame, lyapunov_spectrum, steps_for
@@ -27,9 +28,13 @@ from .params import PARAM_NAMES, ModelParams, ParameterError, Road, Vehicle, app
 from .regions import OUTCOME_TEXT, outcome, region_metrics
 from .result import Result
 
+#: Defaults. method "rk4-rho" and v_eps = 0.5 m/s resolve the stiff wheel-spin and low-speed
+#: modes (issue 6); the paper's procedure is method="rk4", dt=0.01, v_eps=0.
+DEFAULT_METHOD = "rk4-rho"
+DEFAULT_V_EPS = 0.5
 DEFAULTS: dict[str, Any] = dict(
-    dof=3, road="high", vehicle="sedan", vx0=30.0, delta=0.0, v_eps=0.0,
-    t_end=100.0, dt=0.01, renorm=1, method="rk4", log_base="e", initial_frame="identity",
+    dof=3, road="high", vehicle="sedan", vx0=30.0, delta=0.0, v_eps=DEFAULT_V_EPS,
+    t_end=100.0, dt=0.01, renorm=1, method=DEFAULT_METHOD, log_base="e", initial_frame="identity",
 )  # fmt: skip
 
 RUN_LEVEL_SETTABLE = ("mu", "delta", "vx", "v_eps")
@@ -74,7 +79,7 @@ def model_params(
     overrides: Mapping[str, float] | None = None,
     delta: float = 0.0,
     vx: float = 30.0,
-    v_eps: float = 0.0,
+    v_eps: float = DEFAULT_V_EPS,
 ) -> ModelParams:
     """Validated :class:`ModelParams` from a preset/file, a road and ``--set`` style overrides.
 
@@ -140,13 +145,13 @@ def compute(
     overrides: Mapping[str, float] | None = None,
     vx0: float = 30.0,
     delta: float = 0.0,
-    v_eps: float = 0.0,
+    v_eps: float = DEFAULT_V_EPS,
     grid: Grid | None = None,
     points: np.ndarray | str | Path | None = None,
     t_end: float = 100.0,
     dt: float = 0.01,
     renorm: int = 1,
-    method: str | Integrator = "rk4",
+    method: str | Integrator = DEFAULT_METHOD,
     log_base: str | float = "e",
     initial_frame_kind: str = "identity",
     snapshot_times: Sequence[float] = (),
@@ -212,14 +217,15 @@ def compute(
     t_start = time.perf_counter()
     compile_s = warm_up(model, integ, pvec)
     frame = initial_frame(model.n, x0.shape[0], kind, seed)
+    diag_ts = diagnostic_times(t_end, dt)
     run, final, snaps = lyapunov_spectrum(
         model, x0, pvec, t_end=t_end, dt=dt, renorm=renorm, integrator=integ, frame=frame,
-        log_base=base, snapshot_times=[t for t in snapshot_times if t < t_end],
+        log_base=base, snapshot_times=sorted({*(t for t in snapshot_times if t < t_end), *diag_ts}),
         chunk_steps=chunk_steps, progress=progress,
     )  # fmt: skip
     wall = time.perf_counter() - t_start
-    snap_ts = sorted(snaps) + ([t_end] if t_end in snapshot_times else [])
     snaps[t_end] = final
+    snap_ts = sorted(snaps)
 
     n = model.n
     diag = run.diagnostics()
@@ -242,6 +248,19 @@ def compute(
         g = grid or PAPER_GRID
         arrays["vy"] = g.vy
         arrays["w"] = g.w
+    fit_ts = [t for t in snap_ts if t >= diag_ts[0]] if diag_ts else [t_end]
+    if len(fit_ts) >= 2:
+        slope, intercept = asymptotic_fit(np.array(fit_ts), np.stack([snaps[t].spectrum[:, 0] for t in fit_ts]))
+    else:
+        slope = intercept = np.full(x0.shape[0], np.nan)
+    arrays["lle_slope"] = slope.reshape(lead)
+    arrays["lle_intercept"] = (intercept * math.log(base)).reshape(lead)
+    arrays["neutral"] = neutral(slope * math.log(base)).reshape(lead)
+    # cars that came (almost) to rest sat on the v_eps floor, where the model has kinks; their
+    # finite-time lambda_1 is ill-conditioned (see README "Choosing the method")
+    arrays["came_to_rest"] = (
+        (arrays["min_abs_vx"] < max(mp.v_eps, 1e-9)) if model.speed_index >= 0 else (np.zeros(lead, bool))
+    )
     xT = run.state()
     f_final = evaluate(model, xT, pvec[0])[0] if int(dof) == 2 else None
     arrays["outcome"] = outcome(int(dof), xT, final.status, diag["vx_sign_changes"], f_final).reshape(lead)
@@ -290,3 +309,67 @@ def compute(
         "outcome_codes": {str(k): v for k, v in OUTCOME_TEXT.items()},
     }
     return Result(arrays, meta)
+
+
+#: convergence criteria of `converge` (issue 6): |dLLE| [exponent unit] and |dsum| / |sum|
+CONVERGE_LLE_TOL = 1e-3
+CONVERGE_SUM_TOL = 1e-3
+
+
+def refined_settings(dt: float, method: str | Integrator, renorm: int, factor: int = 4) -> dict[str, Any]:
+    """The ``factor``-times finer setting: dt / factor (and, for rk4-rho, zmax / factor); the
+    Gram-Schmidt interval is kept the same in time."""
+    integ = get_integrator(method)
+    finer = integ.refined(factor) if integ.adaptive else integ
+    return {"dt": dt / factor, "method": finer, "renorm": renorm * factor}
+
+
+def converge(*, factor: int = 4, **kwargs: Any) -> tuple[Result, Result, dict[str, Any]]:
+    """Run one case at the given setting and at a ``factor``-times finer one; compare per point.
+
+    Returns (coarse, fine, summary). The coarse result gains arrays ``d_lle`` (fine - coarse,
+    exponent unit), ``d_lsum_rel`` (|fine - coarse| / |fine|) and ``converged`` (both within
+    :data:`CONVERGE_LLE_TOL` / :data:`CONVERGE_SUM_TOL`); its meta gains ``convergence``.
+    """
+    coarse = compute(**kwargs)
+    fine_kw = dict(kwargs)
+    fine_kw.update(
+        refined_settings(kwargs.get("dt", 0.01), kwargs.get("method", DEFAULT_METHOD), kwargs.get("renorm", 1), factor)
+    )
+    fine = compute(**fine_kw)
+    d_lle = fine["lle"] - coarse["lle"]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        d_sum = np.abs(fine["lsum"] - coarse["lsum"]) / np.abs(fine["lsum"])
+        conv = (np.abs(d_lle) <= CONVERGE_LLE_TOL) & (d_sum <= CONVERGE_SUM_TOL)
+    ok = (coarse["status"] == 0) & (fine["status"] == 0)
+    coarse.arrays.update(
+        d_lle=d_lle, d_lsum_rel=d_sum, converged=conv & ok, lle_fine=fine["lle"], lsum_fine=fine["lsum"]
+    )
+    rest = coarse["came_to_rest"]
+    n = int(ok.size)
+
+    def share(mask: np.ndarray) -> float:
+        return float(mask.sum() / n) if n else float("nan")
+
+    summary = {
+        "factor": factor,
+        "fine_setting": {
+            "dt": fine_kw["dt"],
+            "method": get_integrator(fine_kw["method"]).as_dict(),
+            "renorm": fine_kw["renorm"],
+        },
+        "n_points": n,
+        "n_failed": int((~ok).sum()),
+        "lle_tol": CONVERGE_LLE_TOL,
+        "sum_tol_rel": CONVERGE_SUM_TOL,
+        "share_lle_within": share(np.abs(d_lle) <= CONVERGE_LLE_TOL),
+        "share_sum_within": share(d_sum <= CONVERGE_SUM_TOL),
+        "share_converged": share(conv & ok),
+        "max_abs_d_lle": float(np.nanmax(np.abs(d_lle))) if n else float("nan"),
+        "max_d_lsum_rel": float(np.nanmax(d_sum)) if n else float("nan"),
+        "share_came_to_rest": share(rest),
+        "share_converged_excluding_rest": float((conv & ok & ~rest).sum() / max(int((~rest).sum()), 1)),
+        "wall_s": {"coarse": coarse.meta["timings"]["wall_s"], "fine": fine.meta["timings"]["wall_s"]},
+    }
+    coarse.meta["convergence"] = summary
+    return coarse, fine, summary

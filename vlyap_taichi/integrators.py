@@ -55,14 +55,40 @@ RK4_RHO = Integrator(
 INTEGRATORS: dict[str, Integrator] = {RK4.name: RK4, RK4_RHO.name: RK4_RHO}
 
 
-def make_rk4_step(rhs_jac: Callable[..., Any], n: int) -> Callable[..., Any]:
+def make_rk4_step(rhs_jac: Callable[..., Any], n: int, inertia: Callable[..., Any] | None = None) -> Callable[..., Any]:
     """A ``ti.func`` ``rk4_step(x, Q, p, h, adaptive, zmax)`` for the model ``rhs_jac``.
 
-    Returns ``(x1, Q1, trace_integral, h_used, rho)``: one classical RK4 step of the state and
-    the tangent frame, the integral of tr J over the step with the RK4 weights, the step taken and
-    the ||J(x)||_inf bound at the start state. With ``adaptive`` the step is
-    ``h / ceil(h ||J(x)||_inf / zmax)``.
+    Returns ``(x1, Q1, trace_integral, h_used, rho, rq)``: one classical RK4 step of the state and
+    the tangent frame, the integral of tr J over the step with the RK4 weights, the step taken,
+    the spectral-radius bound of J at the start state, and the Rayleigh quotients
+    ``rq_j = q_j^T J(x) q_j`` of the start frame's columns (the integrand of the continuous-QR
+    exponents). With ``adaptive`` the step is ``h / ceil(h * rho / zmax)``.
+
+    ``inertia(p) -> vec(n)`` (optional) gives each state's generalised inertia M_i (kg for
+    speeds, kg m^2 for rates); the bound is taken in the energy-scaled coordinates
+    sqrt(M_i) x_i, where the wheel-spin/vx coupling is nearly symmetric and the bound tight.
     """
+
+    has_inertia = inertia is not None
+
+    @ti.func
+    def spectral_bound(J: ti.template(), p: ti.template()):
+        """min(||S J S^-1||_inf, ||S J S^-1||_1) [1/s], S = diag(sqrt(M_i)): a rigorous upper bound
+        on the spectral radius of J (eigenvalues are similarity-invariant)."""
+        s = ti.Vector.one(ti.f64, n)
+        if ti.static(has_inertia):
+            s = ti.sqrt(inertia(p))
+        rmax = 0.0
+        cmax = 0.0
+        for r in ti.static(range(n)):
+            row = 0.0
+            col = 0.0
+            for c in ti.static(range(n)):
+                row += ti.abs(J[r, c]) * s[r] / s[c]
+                col += ti.abs(J[c, r]) * s[c] / s[r]
+            rmax = ti.max(rmax, row)
+            cmax = ti.max(cmax, col)
+        return ti.min(rmax, cmax)
 
     @ti.func
     def rk4_step(
@@ -76,18 +102,19 @@ def make_rk4_step(rhs_jac: Callable[..., Any], n: int) -> Callable[..., Any]:
         tr = 0.0
         hh = h
         rho = 0.0
+        rq = ti.Vector.zero(ti.f64, n)
         for stage in range(4):
             f, J = rhs_jac(xs, p)
             if stage == 0:
-                for r in ti.static(range(n)):
-                    row = 0.0
-                    for c in ti.static(range(n)):
-                        row += ti.abs(J[r, c])
-                    rho = ti.max(rho, row)
+                rho = spectral_bound(J, p)
                 if ti.static(adaptive):
                     if rho * hh > zmax:  # equal sub-steps that land on the end of the interval
                         hh = hh / ti.ceil(rho * hh / zmax)
             K = J @ Qs
+            if stage == 0:
+                for j in ti.static(range(n)):
+                    for r in ti.static(range(n)):
+                        rq[j] += Q[r, j] * K[r, j]
             wgt = 1.0 / 6.0
             if stage == 1 or stage == 2:
                 wgt = 1.0 / 3.0
@@ -102,6 +129,6 @@ def make_rk4_step(rhs_jac: Callable[..., Any], n: int) -> Callable[..., Any]:
                 c = hh
             xs = x + c * f
             Qs = Q + c * K
-        return x + hh * dx, Q + hh * dQ, hh * tr, hh, rho
+        return x + hh * dx, Q + hh * dQ, hh * tr, hh, rho, rq
 
     return rk4_step

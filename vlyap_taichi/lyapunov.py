@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 import taichi as ti
 
+from . import backend
 from .integrators import RK4, Integrator, make_rk4_step
 from .models.base import Model
 
@@ -31,6 +32,10 @@ STATUS_TEXT = {
     STATUS_NONFINITE: "failed: state or tangent frame not finite (or a frame vector collapsed)",
     STATUS_STEP_LIMIT: "failed: adaptive sub-step limit reached within one output step",
 }
+
+#: the adaptive method reports a direction's exponent from the Gram-Schmidt logs where RK4
+#: resolved it (max |q_j^T J q_j| * h <= Z_RESOLVED along the run), else from the quadrature
+Z_RESOLVED = 0.25
 
 #: float diagnostics per point: min |vx| [m/s], smallest step [s]
 DIAG_F = ("min_abs_vx", "min_step")
@@ -66,7 +71,7 @@ def make_gram_schmidt(n: int) -> Callable[..., Any]:
     return gram_schmidt
 
 
-_KERNELS: dict[tuple[int, str, bool], Any] = {}
+_KERNELS: dict[tuple[Any, ...], Any] = {}
 
 
 def _build_advance(model: Model, adaptive: bool) -> Any:
@@ -74,7 +79,7 @@ def _build_advance(model: Model, adaptive: bool) -> Any:
     P = model.n_params
     vi = model.speed_index
     rhs_jac = model.rhs_jac
-    rk4_step = make_rk4_step(rhs_jac, n)
+    rk4_step = make_rk4_step(rhs_jac, n, model.inertia)
     gram_schmidt = make_gram_schmidt(n)
     big = 1e300
 
@@ -83,6 +88,8 @@ def _build_advance(model: Model, adaptive: bool) -> Any:
         x: ti.types.ndarray(dtype=ti.f64, ndim=2),
         Q: ti.types.ndarray(dtype=ti.f64, ndim=3),
         acc: ti.types.ndarray(dtype=ti.f64, ndim=2),
+        acc_gs: ti.types.ndarray(dtype=ti.f64, ndim=2),
+        zcol: ti.types.ndarray(dtype=ti.f64, ndim=2),
         trace: ti.types.ndarray(dtype=ti.f64, ndim=1),
         status: ti.types.ndarray(dtype=ti.i32, ndim=1),
         fail_step: ti.types.ndarray(dtype=ti.i32, ndim=1),
@@ -106,6 +113,9 @@ def _build_advance(model: Model, adaptive: bool) -> Any:
                 xv = ti.Vector([x[i, a] for a in ti.static(range(n))], ti.f64)
                 Qm = ti.Matrix([[Q[i, a, b] for b in ti.static(range(n))] for a in ti.static(range(n))], ti.f64)
                 lg = ti.Vector([acc[i, a] for a in ti.static(range(n))], ti.f64)
+                lgs = ti.Vector([acc_gs[i, a] for a in ti.static(range(n))], ti.f64)
+                h_prev = diag_f[i, 2]
+                zc = ti.Vector([zcol[i, a] for a in ti.static(range(n))], ti.f64)
                 tr = trace[i]
                 vmin = diag_f[i, 0]
                 hmin = diag_f[i, 1]
@@ -118,7 +128,7 @@ def _build_advance(model: Model, adaptive: bool) -> Any:
                         t_rem = dt
                         nsub = 0
                         while t_rem > 1e-12 * dt and st == 0:
-                            x1, Q1, dtr, h, rho = rk4_step(xv, Qm, p, t_rem, True, zmax)
+                            x1, Q1, dtr, h, rho, rq = rk4_step(xv, Qm, p, t_rem, True, zmax)
                             t_rem -= h
                             Qn, logs = gram_schmidt(Q1)
                             ok = True
@@ -134,16 +144,21 @@ def _build_advance(model: Model, adaptive: bool) -> Any:
                                 if ti.static(vi >= 0):
                                     if (x1[vi] >= 0.0) != (xv[vi] >= 0.0):
                                         flips += 1
+                                # continuous-QR exponents: trapezoid of q_j^T J q_j over the
+                                # sub-step boundaries (rq is taken at this sub-step's start)
+                                lg += (0.5 * (h_prev + h)) * rq
+                                zc = ti.max(zc, ti.abs(rq) * h)
+                                h_prev = h
+                                lgs += logs
                                 xv = x1
                                 Qm = Qn
-                                lg += logs
                                 tr += dtr
                                 hmin = ti.min(hmin, h)
                                 nrk += 1
                                 if ti.static(vi >= 0):
                                     vmin = ti.min(vmin, ti.abs(xv[vi]))
                     else:
-                        x1, Q1, dtr, h, rho = rk4_step(xv, Qm, p, dt, False, 0.0)
+                        x1, Q1, dtr, h, rho, rq = rk4_step(xv, Qm, p, dt, False, 0.0)
                         ok = True
                         for a in ti.static(range(n)):
                             if not ti.abs(x1[a]) <= big:
@@ -176,16 +191,47 @@ def _build_advance(model: Model, adaptive: bool) -> Any:
                 for a in ti.static(range(n)):
                     x[i, a] = xv[a]
                     acc[i, a] = lg[a]
+                    acc_gs[i, a] = lgs[a]
+                    zcol[i, a] = zc[a]
                     for b in ti.static(range(n)):
                         Q[i, a, b] = Qm[a, b]
                 trace[i] = tr
                 steps_done[i] += done
                 diag_f[i, 0] = vmin
                 diag_f[i, 1] = hmin
+                diag_f[i, 2] = h_prev
                 diag_i[i, 0] = flips
                 diag_i[i, 1] = nrk
 
     return advance
+
+
+def _build_rayleigh(model: Model) -> Any:
+    n, P, rhs_jac = model.n, model.n_params, model.rhs_jac
+
+    @ti.kernel
+    def rayleigh(
+        x: ti.types.ndarray(dtype=ti.f64, ndim=2),
+        Q: ti.types.ndarray(dtype=ti.f64, ndim=3),
+        params: ti.types.ndarray(dtype=ti.f64, ndim=2),
+        case: ti.types.ndarray(dtype=ti.i32, ndim=1),
+        out: ti.types.ndarray(dtype=ti.f64, ndim=2),
+    ):
+        for i in range(x.shape[0]):
+            c = case[i]
+            p = ti.Vector([params[c, k] for k in ti.static(range(P))], ti.f64)
+            xv = ti.Vector([x[i, a] for a in ti.static(range(n))], ti.f64)
+            _, J = rhs_jac(xv, p)
+            for j in ti.static(range(n)):
+                acc = 0.0
+                for r in ti.static(range(n)):
+                    Jq = 0.0
+                    for k in ti.static(range(n)):
+                        Jq += J[r, k] * Q[i, k, j]
+                    acc += Q[i, r, j] * Jq
+                out[i, j] = acc
+
+    return rayleigh
 
 
 def advance_kernel(model: Model, integrator: Integrator) -> Any:
@@ -247,6 +293,7 @@ class LyapunovRun:
     kernel_seconds: float = field(default=0.0, init=False)
 
     def __post_init__(self) -> None:
+        backend.ensure()
         n = self.model.n
         x0 = np.ascontiguousarray(self.x0, dtype=np.float64)
         if x0.ndim != 2 or x0.shape[1] != n:
@@ -277,11 +324,13 @@ class LyapunovRun:
         self._x = nd(ti.f64, (N, n), x0)
         self._Q = nd(ti.f64, (N, n, n), frame)
         self._acc = nd(ti.f64, (N, n), 0.0)
+        self._acc_gs = nd(ti.f64, (N, n), 0.0)
+        self._zcol = nd(ti.f64, (N, n), 0.0)
         self._trace = nd(ti.f64, (N,), 0.0)
         self._status = nd(ti.i32, (N,), 0)
         self._fail = nd(ti.i32, (N,), -1)
         self._done = nd(ti.i32, (N,), 0)
-        self._diag_f = nd(ti.f64, (N, 2), np.stack([vmin0, np.full(N, np.inf)], axis=1))
+        self._diag_f = nd(ti.f64, (N, 3), np.stack([vmin0, np.full(N, np.inf), np.zeros(N)], axis=1))
         self._diag_i = nd(ti.i64, (N, 2), 0)
         self._params = nd(ti.f64, params.shape, params)
         self._case = nd(ti.i32, (N,), case)
@@ -298,7 +347,7 @@ class LyapunovRun:
             return
         t0 = time.perf_counter()
         self._kernel(
-            self._x, self._Q, self._acc, self._trace, self._status, self._fail, self._done,
+            self._x, self._Q, self._acc, self._acc_gs, self._zcol, self._trace, self._status, self._fail, self._done,
             self._diag_f, self._diag_i, self._params, self._case,
             self.steps, nsteps, self.dt, self.renorm, self.integrator.zmax, self.integrator.max_substeps,
         )  # fmt: skip
@@ -311,7 +360,19 @@ class LyapunovRun:
         status = self._status.to_numpy()
         T = self.steps * self.dt
         acc = self._acc.to_numpy()
-        if self.integrator.adaptive or self.renorm == 1:
+        if self.integrator.adaptive:
+            # per column: the discrete Gram-Schmidt logs where RK4 resolved that direction
+            # throughout (max |q_j^T J q_j| h <= Z_RESOLVED), else the continuous-QR quadrature
+            # the trapezoid's last half-interval: rq at the current state, weight h_last / 2
+            key = ("rayleigh", id(self.model))
+            if key not in _KERNELS:
+                _KERNELS[key] = _build_rayleigh(self.model)
+            rq = np.zeros((self.N, self.model.n))
+            _KERNELS[key](self._x, self._Q, self._params, self._case, rq)
+            acc = acc + 0.5 * self._diag_f.to_numpy()[:, 2:3] * rq
+            resolved = self._zcol.to_numpy() <= Z_RESOLVED
+            logs = np.where(resolved, self._acc_gs.to_numpy(), acc)
+        elif self.renorm == 1:
             logs = acc
         else:
             logs = acc + _pending_logs(self._Q.to_numpy())
@@ -323,6 +384,14 @@ class LyapunovRun:
         spec[bad] = np.nan
         trm = np.where(bad, np.nan, trm)
         return Snapshot(T, spec, trm, status)
+
+    def gs_spectrum(self) -> np.ndarray:
+        """Adaptive method only: the exponents from the Gram-Schmidt log norms (the discrete-QR
+        estimate), for comparison with the continuous-QR quadrature that the method reports."""
+        T = self.steps * self.dt
+        spec = -np.sort(-self._acc_gs.to_numpy() / T / math.log(self.log_base), axis=1)
+        spec[self._status.to_numpy() != STATUS_OK] = np.nan
+        return spec
 
     def state(self) -> np.ndarray:
         """Current (or, for failed points, last finite) states, (N, n)."""

@@ -22,6 +22,8 @@ class Model:
     state_units: tuple[str, ...]
     rhs_jac: Callable[..., Any] = field(repr=False)
     speed_index: int = -1
+    #: optional ``ti.func`` ``(p) -> vec(n)``: generalised inertia of each state (for step control)
+    inertia: Callable[..., Any] | None = field(default=None, repr=False)
     description: str = ""
     reference: str = ""
 

@@ -29,12 +29,19 @@ def rhs_2dof(x: ti.template(), p: ti.template()):
     return f, J
 
 
+@ti.func
+def inertia_2dof(p: ti.template()):
+    """Generalised inertia of each state [kg or kg m^2] (energy scaling for step control)."""
+    return ti.Vector([p[I["m"]], p[I["Iz"]]], ti.f64)
+
+
 MODEL = Model(
     name="2dof",
     n=2,
     n_params=N_PARAMS,
     state_names=("vy", "w"),
     state_units=("m/s", "rad/s"),
+    inertia=inertia_2dof,
     rhs_jac=rhs_2dof,
     speed_index=-1,
     description="2-DOF single-track (lateral, yaw), constant vx",

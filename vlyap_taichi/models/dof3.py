@@ -37,12 +37,19 @@ def rhs_3dof(x: ti.template(), p: ti.template()):
     return f, J
 
 
+@ti.func
+def inertia_3dof(p: ti.template()):
+    """Generalised inertia of each state [kg or kg m^2] (energy scaling for step control)."""
+    return ti.Vector([p[I["m"]], p[I["Iz"]], p[I["m"]]], ti.f64)
+
+
 MODEL = Model(
     name="3dof",
     n=3,
     n_params=N_PARAMS,
     state_names=("vy", "w", "vx"),
     state_units=("m/s", "rad/s", "m/s"),
+    inertia=inertia_3dof,
     rhs_jac=rhs_3dof,
     speed_index=2,
     description="3-DOF single-track (lateral, yaw, longitudinal)",

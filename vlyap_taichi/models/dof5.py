@@ -51,12 +51,19 @@ def rhs_5dof(x: ti.template(), p: ti.template()):
     return f, J
 
 
+@ti.func
+def inertia_5dof(p: ti.template()):
+    """Generalised inertia of each state [kg or kg m^2] (energy scaling for step control)."""
+    return ti.Vector([p[I["m"]], p[I["Iz"]], p[I["m"]], p[I["J"]], p[I["J"]]], ti.f64)
+
+
 MODEL = Model(
     name="5dof",
     n=5,
     n_params=N_PARAMS,
     state_names=("vy", "w", "vx", "wf", "wr"),
     state_units=("m/s", "rad/s", "m/s", "rad/s", "rad/s"),
+    inertia=inertia_5dof,
     rhs_jac=rhs_5dof,
     speed_index=2,
     description="5-DOF single-track (lateral, yaw, longitudinal, front and rear wheel spin)",

@@ -1,0 +1,72 @@
+"""Issue 6: the default method (rk4-rho) resolves stiff modes; fixed RK4 at a coarse step does not."""
+
+import numpy as np
+import pytest
+
+from vlyap_taichi.api import compute, converge
+from vlyap_taichi.grid import Grid
+from vlyap_taichi.integrators import RK4, RK4_RHO
+from vlyap_taichi.lyapunov import lyapunov_spectrum
+from vlyap_taichi.models import linear_model
+
+
+def stiff_matrix(angle=np.deg2rad(10.0)):
+    c, s = np.cos(angle), np.sin(angle)
+    R = np.array([[c, -s], [s, c]])
+    return R @ np.diag([-1.0, -1000.0]) @ R.T
+
+
+def test_stiff_linear_system():
+    """Rates -1 and -1000 (eigenvectors rotated 10 deg from the frame): fixed RK4 at dt = 0.01
+    (|lambda dt| = 10, outside RK4's stability region) blows up; the default method recovers both
+    exponents to 1e-4 (the finite-time offset ln(cos 10 deg)/T is 8e-5 at T = 200 s)."""
+    A = stiff_matrix()
+    x0 = np.array([[1.0, 1.0]])
+    _, bad, _ = lyapunov_spectrum(linear_model(2), x0, A.ravel(), t_end=200.0, dt=0.01, integrator=RK4)
+    assert bad.status[0] != 0
+    _, good, _ = lyapunov_spectrum(linear_model(2), x0, A.ravel(), t_end=200.0, dt=0.01, integrator=RK4_RHO)
+    assert good.status[0] == 0
+    assert np.max(np.abs(good.spectrum[0] - [-1.0, -1000.0])) <= 1e-4
+
+
+def test_trace_identity_holds_under_the_adaptive_method():
+    """Every point of a low-road 3-DOF grid, including cars that come to rest on the v_eps floor.
+
+    Directions that RK4 resolves keep their Gram-Schmidt logs; stiff ones use the continuous-QR
+    trapezoid (second order), while trace_mean uses RK4's stage weights: the gap is that
+    quadrature difference, O(h^2), so it must shrink about 4x when the setting is halved."""
+    grid = Grid(nvy=7, nw=5)
+    res = compute(dof=3, road="low", grid=grid, t_end=100.0)
+    assert res.n_failed == 0 and res["came_to_rest"].sum() >= 5
+    gap = np.abs(res["lsum"] - res["trace_mean"]) / np.abs(res["trace_mean"])
+    assert gap.max() <= 1e-4
+    half = compute(dof=3, road="low", grid=grid, t_end=100.0, dt=0.005, method=RK4_RHO.refined(2))
+    gap2 = np.abs(half["lsum"] - half["trace_mean"]) / np.abs(half["trace_mean"])
+    sel = gap > 1e-7
+    assert sel.sum() >= 5 and np.median(gap[sel] / gap2[sel]) >= 3.0
+
+
+def test_spinning_car_runs_to_completion_and_converges():
+    """5-DOF, a large initial yaw rate: the car spins round and ends up travelling backwards."""
+    coarse, fine, summary = converge(dof=5, road="high", points=np.array([[6.0, 1.0]]), t_end=30.0)
+    assert coarse.n_failed == 0 and fine.n_failed == 0
+    assert coarse["vx_sign_changes"][0] >= 1 and coarse["final_state"][0, 2] < 0
+    assert np.all(np.isfinite(coarse["spectrum"]))
+    assert abs(coarse["d_lle"][0]) <= 1e-3 and coarse["d_lsum_rel"][0] <= 1e-3
+    assert summary["share_converged"] == 1.0
+    assert coarse["rk4_steps"][0] > 3000 and coarse["min_step"][0] < 0.01  # it did sub-step
+
+
+def test_paper_procedure_is_flagged_unconverged_for_5dof():
+    """--method rk4 --dt 0.01 --v-eps 0 on 5-DOF: converge flags the points that are not converged."""
+    pts = np.array([[6.0, 1.0], [-8.0, -0.9], [0.5, 0.05]])
+    coarse, _, summary = converge(dof=5, road="high", points=pts, t_end=20.0, method="rk4", v_eps=0.0)
+    assert summary["share_converged"] < 1.0
+    assert not coarse["converged"].all()
+
+
+@pytest.mark.parametrize("method", ["rk4", "rk4-rho"])
+def test_default_method_costs_nothing_extra_in_normal_driving(method):
+    """At 30 m/s the 3-DOF model is not stiff: rk4-rho takes exactly the fixed steps."""
+    r = compute(dof=3, points=np.array([[0.5, 0.05]]), t_end=10.0, method=method)
+    assert r["rk4_steps"][0] == 1000
