@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import NoReturn
+from typing import Any, NoReturn, TextIO
 
 import typer
 
@@ -45,16 +46,21 @@ def _known_errors() -> tuple[type[BaseException], ...]:
     from vlyap_taichi.backend import BackendError
     from vlyap_taichi.grid import GridError
     from vlyap_taichi.params import ParameterError
+    from vlyap_taichi.plotting import PlotError
     from vlyap_taichi.result import ResultError
 
-    return (InputError, GridError, ParameterError, ResultError, BackendError, CLIError)
+    return (InputError, GridError, ParameterError, ResultError, BackendError, PlotError, CLIError)
 
 
 def check_writable(path: Path) -> None:
     """Refuse early (before a long run) an output whose directory cannot be written."""
     directory = path.parent if str(path.parent) else Path(".")
+    if directory.exists() and not directory.is_dir():
+        fail(f"output directory is not a directory: {directory}")
     if not directory.is_dir():
         fail(f"output directory does not exist: {directory}")
+    if path.is_dir():
+        fail(f"output path is a directory: {path}")
     try:
         fd, tmp = tempfile.mkstemp(prefix=".vlyap-write-test-", dir=directory)
         os.close(fd)
@@ -63,21 +69,29 @@ def check_writable(path: Path) -> None:
         fail(f"cannot write to output directory {directory}: {exc.strerror}")
 
 
-def progress_printer(quiet: bool, label: str) -> Callable[[float, float], None] | None:
-    """A progress callback drawing a one-line bar on stderr when it is a terminal."""
-    if quiet or not sys.stderr.isatty():
+def progress_printer(quiet: bool, label: str, stream: TextIO | None = None) -> Callable[[float, float], None] | None:
+    """A progress callback drawing a one-line bar (simulated s / total, ETA) on ``stream``
+    (default stderr), or None when ``quiet`` or when the stream is not a terminal."""
+    out = stream if stream is not None else sys.stderr
+    if quiet or not out.isatty():
         return None
     start = time.perf_counter()
+    first: list[float] = []  # (wall, simulated) at the first call: the rate excludes compile time
 
     def show(t: float, t_end: float) -> None:
         frac = min(t / t_end, 1.0) if t_end > 0 else 1.0
-        el = time.perf_counter() - start
-        eta = el / frac * (1 - frac) if frac > 0 else float("nan")
+        now = time.perf_counter()
+        if not first:
+            first.extend((now, t))
+            eta = (now - start) / frac * (1 - frac) if frac > 0 else float("nan")
+        else:
+            rate = (t - first[1]) / (now - first[0]) if now > first[0] else 0.0
+            eta = (t_end - t) / rate if rate > 0 else float("nan")
         bar = "#" * int(30 * frac)
-        sys.stderr.write(f"\r{label} [{bar:<30}] {t:7.2f}/{t_end:g} s  ETA {eta:5.1f} s ")
+        out.write(f"\r{label} [{bar:<30}] {t:7.2f}/{t_end:g} s  {100 * frac:3.0f}%  ETA {eta:5.1f} s ")
         if frac >= 1.0:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
+            out.write("\n")
+        out.flush()
 
     return show
 
@@ -97,87 +111,247 @@ def main_options(
     """Lyapunov-exponent maps of nonlinear vehicle models (paper eqs. 1-9)."""
 
 
+# ---------------------------------------------------------------------------------------------
+# Options and checks shared by the commands (run, phase, params)
+# ---------------------------------------------------------------------------------------------
+
+
+def opt_dof(default: int = 3) -> Any:
+    return typer.Option(default, "--dof", help="Model: 2 (eq. 1), 3 (eq. 2) or 5 (eq. 3) degrees of freedom.")
+
+
+def opt_road() -> Any:
+    return typer.Option("high", "--road", help="Road adhesion preset: high (mu = 1.0) or low (mu = 0.3).")
+
+
+def opt_vehicle() -> Any:
+    return typer.Option("sedan", "--vehicle", help="Vehicle preset: sedan or sedan-balanced.")
+
+
+def opt_params() -> Any:
+    return typer.Option(
+        None, "--params", metavar="FILE.toml", help="TOML parameter file (replaces --vehicle). [default: none]"
+    )
+
+
+def opt_set() -> Any:
+    return typer.Option(
+        [],
+        "--set",
+        metavar="NAME=VALUE",
+        help="Override one parameter in SI units, e.g. m=1200 or mu=0.5 (repeatable; names: `vlyap params`). "
+        "[default: none]",
+        show_default=False,
+    )
+
+
+def opt_vx0() -> Any:
+    return typer.Option(30.0, "--vx0", help="Initial (2-DOF: fixed) longitudinal speed vx0 [m/s].")
+
+
+def opt_delta() -> Any:
+    return typer.Option(0.0, "--delta", help="Front-wheel steering angle delta_f [rad].")
+
+
+def opt_v_eps() -> Any:
+    return typer.Option(
+        0.0, "--v-eps", help="Low-speed floor of the slip denominators [m/s] (0 = the paper's equations)."
+    )
+
+
+def opt_arch() -> Any:
+    return typer.Option("cpu", "--arch", help="Taichi backend: cpu, cuda, vulkan or auto (GPU if any, else CPU).")
+
+
+def opt_threads() -> Any:
+    return typer.Option(None, "--threads", help="CPU threads for the cpu backend (>= 1). [default: all cores]")
+
+
+def opt_quiet() -> Any:
+    return typer.Option(False, "--quiet", "-q", help="No progress bar (the summary line stays).")
+
+
+def resolve_params(
+    dof: int | None,
+    road: str,
+    vehicle: str,
+    params_file: Path | None,
+    set_: list[str],
+    vx0: float,
+    delta: float,
+    v_eps: float,
+) -> tuple[str | Path, dict[str, float], Any]:
+    """Validate the model inputs shared by the commands: (vehicle source, overrides, ModelParams)."""
+    from vlyap_taichi import api
+    from vlyap_taichi.params import parse_set_options
+
+    if dof is not None and dof not in (2, 3, 5):
+        fail(f"unknown --dof {dof}; choose one of: 2, 3, 5")
+    overrides = parse_set_options(set_)
+    if params_file is not None and not params_file.is_file():
+        what = "is a directory, not a file" if params_file.is_dir() else "not found"
+        fail(f"parameter file {what}: {params_file}")
+    vehicle_src: str | Path = params_file if params_file is not None else vehicle
+    if not math.isfinite(vx0):
+        fail(f"--vx0 must be a finite speed in m/s, got {vx0}")
+    if dof == 2 and not vx0 > 0:
+        fail(f"the 2-DOF model needs --vx0 > 0 m/s (vx is fixed), got {vx0:g}")
+    mp = api.model_params(vehicle_src, road, overrides=overrides, delta=delta, vx=vx0, v_eps=v_eps)
+    return vehicle_src, overrides, mp
+
+
+def check_arch(arch: str, threads: int | None) -> None:
+    from vlyap_taichi.backend import ARCHS
+
+    if arch not in ARCHS:
+        fail(f"unknown --arch '{arch}'; choose one of: {', '.join(ARCHS)}")
+    if threads is not None and threads < 1:
+        fail(f"--threads must be >= 1, got {threads}")
+
+
+def init_backend(arch: str, threads: int | None, command: str) -> str:
+    """Initialise Taichi as asked; warn on stderr when it runs on another backend than requested."""
+    from vlyap_taichi import backend
+
+    check_arch(arch, threads)
+    used = backend.init(arch, threads)
+    if arch == "auto" and used == "cpu":
+        log(f"vlyap {command}: warning: --arch auto found no GPU backend; running on cpu")
+    elif arch != "auto" and used != arch:
+        log(f"vlyap {command}: warning: asked for --arch {arch}, Taichi fell back to {used}")
+    if threads is not None and used != "cpu":
+        log(f"vlyap {command}: warning: --threads applies to the cpu backend only; ignored on {used}")
+    return used
+
+
+def check_range_option(value: float | None, option: str) -> float | None:
+    if value is not None and not math.isfinite(value):
+        fail(f"{option} must be a finite number, got {value}")
+    return value
+
+
+# ---------------------------------------------------------------------------------------------
+# vlyap run
+# ---------------------------------------------------------------------------------------------
+
+
 @app.command()
 def run(
-    dof: int = typer.Option(3, "--dof", help="Model: 2 (eq. 1), 3 (eq. 2) or 5 (eq. 3) degrees of freedom."),
-    road: str = typer.Option("high", "--road", help="Road adhesion preset: high (mu = 1.0) or low (mu = 0.3)."),
-    vehicle: str = typer.Option("sedan", "--vehicle", help="Vehicle preset (sedan, sedan-balanced)."),
-    params_file: Path | None = typer.Option(None, "--params", help="TOML parameter file (overrides --vehicle)."),
-    set_: list[str] = typer.Option([], "--set", help="Override one parameter, NAME=VALUE (repeatable)."),
-    vx0: float = typer.Option(30.0, "--vx0", help="Initial (2-DOF: fixed) longitudinal speed vx0 [m/s]."),
-    delta: float = typer.Option(0.0, "--delta", help="Front-wheel steering angle delta_f [rad]."),
-    vy_range: str = typer.Option("-10:10", "--vy-range", help="Initial lateral speed range LOW:HIGH [m/s]."),
-    w_range: str = typer.Option("-1:1", "--w-range", help="Initial yaw-rate range LOW:HIGH [rad/s]."),
-    nvy: int = typer.Option(81, "--nvy", help="Number of vy grid points (>= 2)."),
+    dof: int = opt_dof(),
+    road: str = opt_road(),
+    vehicle: str = opt_vehicle(),
+    params_file: Path | None = opt_params(),
+    set_: list[str] = opt_set(),
+    vx0: float = opt_vx0(),
+    delta: float = opt_delta(),
+    vy_range: str = typer.Option("-10:10", "--vy-range", metavar="LOW:HIGH", help="Initial lateral speed range [m/s]."),
+    w_range: str = typer.Option("-1:1", "--w-range", metavar="LOW:HIGH", help="Initial yaw-rate range [rad/s]."),
+    nvy: int = typer.Option(81, "--nvy", help="Number of vy grid points (>= 2; nvy x nw <= 1e8)."),
     nw: int = typer.Option(51, "--nw", help="Number of yaw-rate grid points (>= 2)."),
     points: Path | None = typer.Option(
-        None, "--points", help="CSV of initial points (vy,w | vy,w,vx | all states) evaluated instead of a grid."
+        None,
+        "--points",
+        metavar="FILE.csv",
+        help="CSV of initial points, rows vy,w | vy,w,vx | all states [m/s, rad/s, m/s, rad/s, rad/s], "
+        "evaluated instead of the grid. [default: none]",
     ),
     t_end: float = typer.Option(100.0, "--t-end", help="Horizon T [s]."),
-    dt: float = typer.Option(0.01, "--dt", help="Output / RK4 step [s]."),
-    renorm: int = typer.Option(1, "--renorm", help="Gram-Schmidt every N steps (rk4 method)."),
+    dt: float = typer.Option(0.01, "--dt", help="Output / RK4 step [s] (T must be a whole number of steps)."),
+    renorm: int = typer.Option(1, "--renorm", help="Gram-Schmidt every N steps (>= 1; rk4 method)."),
     method: str = typer.Option(
         "rk4",
         "--method",
         help="Integrator: rk4 (fixed step, the paper's) or rk4-rho "
         "(sub-steps bounded by the Jacobian's spectral radius).",
     ),
-    v_eps: float = typer.Option(
-        0.0, "--v-eps", help="Low-speed floor of the slip denominators [m/s] (0 = the paper's equations)."
-    ),
+    v_eps: float = opt_v_eps(),
     log_base: str = typer.Option(
         "e", "--log-base", help="Logarithm base of the exponents: e (1/s) or 2 (bit/s, eq. 9)."
     ),
-    out: Path | None = typer.Option(None, "--out", help="Result file (.npz) [default: vlyap-<dof>dof-<road>.npz]."),
-    arch: str = typer.Option("cpu", "--arch", help="Taichi backend: cpu, cuda, vulkan or auto."),
-    threads: int | None = typer.Option(None, "--threads", help="CPU threads (default: all cores)."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar (the summary line stays)."),
+    out: Path | None = typer.Option(
+        None, "--out", metavar="FILE.npz", help="Result file. [default: vlyap-<dof>dof-<road>.npz]"
+    ),
+    figure: bool = typer.Option(
+        True, "--figure/--no-figure", help="Also write the heat-map figure FILE.png next to the result."
+    ),
+    lle_min: float | None = typer.Option(
+        None,
+        "--lle-min",
+        help="Figure: hide largest-exponent values below this [1/s; bit/s with --log-base 2]. [default: none]",
+    ),
+    lsum_min: float | None = typer.Option(
+        None,
+        "--lsum-min",
+        help="Figure: hide exponent-sum values below this [exponent unit], e.g. -30 as in the paper. [default: none]",
+    ),
+    cmap: str = typer.Option("viridis", "--cmap", help="Figure: matplotlib colour map."),
+    arch: str = opt_arch(),
+    threads: int | None = opt_threads(),
+    quiet: bool = opt_quiet(),
 ) -> None:
-    """Compute the Lyapunov spectrum of every point of a vy-w grid and write a result file."""
-    from vlyap_taichi import api, backend
-    from vlyap_taichi.grid import Grid, parse_range
-    from vlyap_taichi.params import parse_set_options
+    """Compute the Lyapunov spectrum of every point of a vy-w grid; write a result file and its figure."""
+    from vlyap_taichi import api, plotting
+    from vlyap_taichi.grid import Grid, full_states, parse_range, read_points
 
-    if dof not in (2, 3, 5):
-        fail(f"unknown --dof {dof}; choose one of: 2, 3, 5")
-    if arch not in backend.ARCHS:
-        fail(f"unknown --arch '{arch}'; choose one of: {', '.join(backend.ARCHS)}")
-    overrides = parse_set_options(set_)
+    check_arch(arch, threads)
+    vehicle_src, overrides, mp = resolve_params(dof, road, vehicle, params_file, set_, vx0, delta, v_eps)
     api.parse_log_base(log_base)
     api.get_integrator(method)
     api.validate_times(t_end, dt, renorm)
-    grid = (
-        None
-        if points is not None
-        else Grid(parse_range(vy_range, "vy-range"), parse_range(w_range, "w-range"), nvy, nw)
-    )
-    vehicle_src: str | Path = params_file if params_file is not None else vehicle
-    if params_file is not None and not params_file.is_file():
-        fail(f"parameter file not found: {params_file}")
-    api.model_params(vehicle_src, road, overrides=overrides, delta=delta, vx=vx0, v_eps=v_eps)
+    if points is not None:
+        n_points = full_states(read_points(points), dof, vx0, mp).shape[0]
+        grid = None
+    else:
+        grid = Grid(parse_range(vy_range, "vy-range"), parse_range(w_range, "w-range"), nvy, nw)
+        n_points = nvy * nw
+    check_range_option(lle_min, "--lle-min")
+    check_range_option(lsum_min, "--lsum-min")
+    plotting.check_cmap(cmap)
     out_path = out if out is not None else Path(f"vlyap-{dof}dof-{road}.npz")
     if out_path.suffix != ".npz":
         out_path = out_path.with_suffix(out_path.suffix + ".npz") if out_path.suffix else out_path.with_suffix(".npz")
+    fig_path = out_path.with_suffix(".png")
     check_writable(out_path)
+    init_backend(arch, threads, "run")
+
+    bar = progress_printer(quiet, f"{dof}-DOF {road}, {n_points} points")
+    reached = [0.0]
+
+    def progress(t: float, total: float) -> None:
+        reached[0] = t
+        if bar is not None:
+            bar(t, total)
 
     t0 = time.perf_counter()
-    res = api.compute(
-        dof=dof, road=road, vehicle=vehicle_src, overrides=overrides, vx0=vx0, delta=delta, v_eps=v_eps,
-        grid=grid, points=points, t_end=t_end, dt=dt, renorm=renorm, method=method, log_base=log_base,
-        arch=arch, threads=threads, progress=progress_printer(quiet, f"{dof}-DOF {road}"),
-    )  # fmt: skip
-    res.save(out_path)
+    try:
+        res = api.compute(
+            dof=dof, road=road, vehicle=vehicle_src, overrides=overrides, vx0=vx0, delta=delta, v_eps=v_eps,
+            grid=grid, points=points, t_end=t_end, dt=dt, renorm=renorm, method=method, log_base=log_base,
+            arch=arch, threads=threads, progress=progress,
+        )  # fmt: skip
+        res.save(out_path)
+    except KeyboardInterrupt:
+        if bar is not None:
+            sys.stderr.write("\n")
+        log(f"vlyap run: interrupted at t = {reached[0]:g} of {t_end:g} s; no result written")
+        raise typer.Exit(EXIT_INTERRUPTED) from None
     wall = time.perf_counter() - t0
+    written = str(out_path)
+    if figure:
+        try:
+            plotting.save_figure(plotting.map_figure(res, cmap=cmap, lle_min=lle_min, lsum_min=lsum_min), fig_path)
+        except KeyboardInterrupt:
+            log(f"vlyap run: interrupted while drawing; result {out_path} written, no figure")
+            raise typer.Exit(EXIT_INTERRUPTED) from None
+        written += f" + {fig_path}"
     lle = res["lle"]
     finite = lle[~res.failed]
     rng = f"LLE {finite.min():.4g}..{finite.max():.4g} {res.meta['exponent_unit']}" if finite.size else "no finite LLE"
     log(
         f"vlyap run: {res.meta['n_points']} points, {res.n_failed} failed, {rng}, "
         f"compile {res.meta['timings']['compile_s']:.2f} s, wall {wall:.2f} s "
-        f"[{res.meta['arch']}] -> {out_path}"
+        f"[{res.meta['arch']}] -> {written}"
     )
-    if backend.current()["arch"] != arch and arch != "auto":
-        log(f"vlyap run: warning: asked for --arch {arch}, Taichi ran on {backend.current()['arch']}")
 
 
 def _is_usage_error(exc: BaseException) -> bool:

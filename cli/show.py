@@ -1,0 +1,29 @@
+"""`vlyap show`: a compact summary of a result file (stdout), warnings on stderr."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import typer
+
+from .app import app, log
+
+
+@app.command()
+def show(
+    result: Path = typer.Argument(..., metavar="RESULT.npz", help="A result file written by `vlyap run`."),
+    as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON (for scripts)."),
+) -> None:
+    """Summarise a result: settings, backend, run time, exponent statistics, failed points."""
+    from vlyap_taichi.result import load
+    from vlyap_taichi.summary import format_summary, summarize, warnings
+
+    s = summarize(load(result))
+    s = {"file": str(result), **s}
+    if as_json:
+        print(json.dumps(s, indent=2, allow_nan=False))
+    else:
+        print(format_summary(s))
+    for w in warnings(s):
+        log(f"vlyap show: warning: {w}")

@@ -1,0 +1,328 @@
+"""Figures from results: exponent heat maps and phase portraits. Draws only; never computes exponents.
+
+Figures are built on :class:`matplotlib.figure.Figure` directly (no pyplot, no display, no
+global backend switch), rendered by Agg and written atomically. Each figure has a *data* function
+(:func:`map_data`) returning exactly what is drawn, so tests can check that re-drawing a saved
+result (``vlyap plot``) shows the same numbers as the run's own figure.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib import colormaps
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.colors import ListedColormap, Normalize
+from matplotlib.figure import Figure
+from matplotlib.patches import Patch
+
+from .result import Result, atomic_write_bytes
+
+FIGURE_FORMATS = ("png", "pdf", "svg")
+DEFAULT_CMAP = "viridis"
+FAILED_COLOR = "#ff00ff"  # magenta: in none of the default sequential maps
+HIDDEN_COLOR = "0.85"  # light grey background shows through masked (below-threshold) cells
+DPI = 110
+
+
+class PlotError(ValueError):
+    """Invalid figure settings (one-line message)."""
+
+
+def check_cmap(name: str) -> str:
+    """Refuse an unknown matplotlib colour-map name."""
+    if name not in colormaps:
+        raise PlotError(
+            f"unknown colour map '{name}'; use a matplotlib colour-map name, e.g. viridis, magma, cividis, coolwarm"
+        )
+    return name
+
+
+def check_threshold(value: float | None, option: str) -> float | None:
+    if value is not None and not math.isfinite(value):
+        raise PlotError(f"{option} must be a finite number, got {value}")
+    return value
+
+
+def figure_format(path: str | Path) -> str:
+    """The file format from a figure path's suffix (png, pdf or svg)."""
+    suffix = Path(path).suffix.lower().lstrip(".")
+    if suffix not in FIGURE_FORMATS:
+        raise PlotError(
+            f"unsupported figure format '{Path(path).suffix or '(none)'}' for {path}; "
+            f"choose one of: {', '.join('.' + f for f in FIGURE_FORMATS)}"
+        )
+    return suffix
+
+
+# ---------------------------------------------------------------------------------------------
+# Exponent maps
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass
+class Panel:
+    """One heat map: the masked values drawn and what was hidden."""
+
+    key: str  # 'lle' or 'lsum'
+    label: str  # colour-bar label (with unit)
+    values: np.ma.MaskedArray  # masked where failed or below the threshold
+    threshold: float | None
+    hidden: np.ndarray  # bool: finite but below the threshold
+
+
+@dataclass
+class MapData:
+    """Everything an exponent-map figure draws, as arrays (grid results: (nvy, nw); points: (N,))."""
+
+    is_grid: bool
+    x: np.ndarray  # vy [m/s]: grid coordinates (nvy,) or the points' initial vy (N,)
+    y: np.ndarray  # w [rad/s]: grid coordinates (nw,) or the points' initial w (N,)
+    failed: np.ndarray
+    panels: list[Panel]
+    unit: str
+    title: str
+    meta: dict[str, Any] = field(repr=False, default_factory=dict)
+
+    @property
+    def n_failed(self) -> int:
+        return int(self.failed.sum())
+
+
+def run_title(meta: dict[str, Any]) -> str:
+    """'3-DOF (paper eq. (2)...), road high (mu = 1), vehicle sedan / vx0 = ..., delta_f = ..., T, dt'."""
+    model = meta.get("model", {})
+    dof = model.get("dof", "?")
+    road = meta.get("road", "?")
+    mu = meta.get("mu")
+    mu_s = f" (μ = {mu:g})" if isinstance(mu, (int, float)) else ""
+    line1 = f"{dof}-DOF model, road {road}{mu_s}, vehicle {meta.get('vehicle', '?')}"
+    line2 = (
+        f"vx0 = {meta.get('vx0', float('nan')):g} m/s, δf = {meta.get('delta', float('nan')):g} rad, "
+        f"T = {meta.get('t_end', float('nan')):g} s, dt = {meta.get('dt', float('nan')):g} s, "
+        f"{meta.get('method', '?')}"
+    )
+    return f"{line1}\n{line2}"
+
+
+def map_data(result: Result, *, lle_min: float | None = None, lsum_min: float | None = None) -> MapData:
+    """The two panels (largest exponent, exponent sum) of a result, masked where a point failed
+    or where its value lies below ``lle_min`` / ``lsum_min`` (the paper's -30 / -300 views)."""
+    check_threshold(lle_min, "--lle-min")
+    check_threshold(lsum_min, "--lsum-min")
+    meta = result.meta
+    unit = str(meta.get("exponent_unit", "1/s"))
+    failed = np.asarray(result.failed, dtype=bool)
+    if result.is_grid:
+        x, y = np.asarray(result["vy"], float), np.asarray(result["w"], float)
+    else:
+        x0 = np.asarray(result["x0"], float)
+        x, y = x0[..., 0].ravel(), x0[..., 1].ravel()
+    panels = []
+    for key, label, thr in (
+        ("lle", f"largest Lyapunov exponent λ1 [{unit}]", lle_min),
+        ("lsum", f"sum of Lyapunov exponents Σλi [{unit}]", lsum_min),
+    ):
+        v = np.asarray(result[key], dtype=float)
+        if not result.is_grid:
+            v = v.ravel()
+        bad = failed.reshape(v.shape) | ~np.isfinite(v)
+        hidden = ~bad & (v < thr) if thr is not None else np.zeros(v.shape, bool)
+        panels.append(Panel(key, label, np.ma.masked_array(v, mask=bad | hidden), thr, hidden))
+    return MapData(result.is_grid, x, y, failed.reshape(panels[0].values.shape), panels, unit, run_title(meta), meta)
+
+
+def map_figure(data: MapData | Result, *, cmap: str = DEFAULT_CMAP, **mask: float | None) -> Figure:
+    """Two heat maps side by side over the vy-w plane: largest exponent and exponent sum."""
+    if isinstance(data, Result):
+        data = map_data(data, **mask)
+    check_cmap(cmap)
+    fig = Figure(figsize=(12.5, 5.2), dpi=DPI, layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(1, 2)
+    failed_cmap = ListedColormap([FAILED_COLOR])
+    for ax, panel in zip(axes, data.panels, strict=True):
+        ax.set_facecolor(HIDDEN_COLOR)
+        vals = panel.values
+        finite = vals.compressed()
+        norm = Normalize(*(float(finite.min()), float(finite.max()))) if finite.size else Normalize(0.0, 1.0)
+        if norm.vmin == norm.vmax:
+            norm = Normalize(norm.vmin - 0.5, norm.vmax + 0.5)
+        if data.is_grid:
+            mesh = ax.pcolormesh(data.x, data.y, vals.T, cmap=cmap, norm=norm, shading="nearest")
+            if data.n_failed:
+                fmask = np.ma.masked_array(np.ones(data.failed.shape), mask=~data.failed)
+                ax.pcolormesh(data.x, data.y, fmask.T, cmap=failed_cmap, shading="nearest", vmin=0, vmax=1)
+            ax.set_xlim(data.x[0] - 0.5 * (data.x[1] - data.x[0]), data.x[-1] + 0.5 * (data.x[-1] - data.x[-2]))
+            ax.set_ylim(data.y[0] - 0.5 * (data.y[1] - data.y[0]), data.y[-1] + 0.5 * (data.y[-1] - data.y[-2]))
+        else:
+            ok = ~vals.mask if np.ndim(vals.mask) else np.ones(vals.shape, bool)
+            mesh = ax.scatter(data.x[ok], data.y[ok], c=vals.data[ok], cmap=cmap, norm=norm, s=18)
+            if panel.hidden.any():
+                ax.scatter(data.x[panel.hidden], data.y[panel.hidden], color=HIDDEN_COLOR, s=18, edgecolors="0.5")
+            if data.n_failed:
+                ax.scatter(data.x[data.failed], data.y[data.failed], color=FAILED_COLOR, marker="x", s=24)
+            ax.set_facecolor("white")
+        fig.colorbar(mesh, ax=ax, label=panel.label)
+        ax.set_xlabel("initial lateral velocity vy [m/s]")
+        ax.set_ylabel("initial yaw rate ω [rad/s]")
+        ax.set_title(panel.label.split(" [")[0], fontsize=10)
+        handles = [Patch(facecolor=FAILED_COLOR, edgecolor="k", label=f"failed points: {data.n_failed}")]
+        if panel.threshold is not None:
+            handles.append(
+                Patch(
+                    facecolor=HIDDEN_COLOR,
+                    edgecolor="k",
+                    label=f"below {panel.threshold:g} {data.unit} (hidden): {int(panel.hidden.sum())}",
+                )
+            )
+        ax.legend(handles=handles, loc="upper right", fontsize=8, framealpha=0.85)
+    fig.suptitle(data.title, fontsize=10)
+    return fig
+
+
+# ---------------------------------------------------------------------------------------------
+# Phase portraits
+# ---------------------------------------------------------------------------------------------
+
+
+def phase_figure(
+    states: np.ndarray,
+    *,
+    title: str,
+    equilibrium: tuple[float, float] = (0.0, 0.0),
+    equilibrium_label: str = "straight driving (0, 0)",
+    xlim: tuple[float, float] | None = None,
+    ylim: tuple[float, float] | None = None,
+    vx_as: str = "none",
+    arrows: bool = True,
+) -> Figure:
+    """Trajectories ``states`` (N, nsamples, n) in the vy-w plane: start points (o), end points (x),
+    the equilibrium (star), one direction arrow per trajectory; ``vx_as`` 'colour' colours the
+    lines by vx (state 2), 'axis' draws vy-w-vx in 3-D."""
+    from matplotlib.collections import LineCollection
+
+    if vx_as not in ("none", "colour", "axis"):
+        raise PlotError(f"unknown --vx-as '{vx_as}'; choose one of: none, colour, axis")
+    if vx_as != "none" and states.shape[-1] < 3:
+        raise PlotError("vx is fixed in the 2-DOF model; --vx-as colour/axis needs --dof 3 or 5")
+    fig = Figure(figsize=(8.0, 6.4), dpi=DPI, layout="constrained")
+    FigureCanvasAgg(fig)
+    vy, w = states[..., 0], states[..., 1]
+    last = np.array([_last_finite(tr) for tr in states[..., :2]])
+    if vx_as == "axis":
+        ax = fig.add_subplot(projection="3d")
+        vx = states[..., 2]
+        for i in range(states.shape[0]):
+            ax.plot(vy[i], w[i], vx[i], lw=0.7, color="C0", alpha=0.8)
+        ax.scatter(vy[:, 0], w[:, 0], vx[:, 0], color="k", s=8, label="start points")
+        lv = np.array([_last_finite(tr) for tr in states[..., :3]])
+        ax.scatter(lv[:, 0], lv[:, 1], lv[:, 2], color="C3", marker="x", s=14, label="end points")
+        ax.set_zlabel("longitudinal velocity vx [m/s]")
+        ax.plot([equilibrium[0]] * 2, [equilibrium[1]] * 2, [np.nanmin(vx), np.nanmax(vx)], "r--", lw=1.5,
+                label=equilibrium_label)  # fmt: skip
+        if xlim:
+            ax.set_xlim(*xlim)
+        if ylim:
+            ax.set_ylim(*ylim)
+    else:
+        ax = fig.add_subplot()
+        if vx_as == "colour":
+            vx = states[..., 2]
+            norm = Normalize(float(np.nanmin(vx)), float(np.nanmax(vx)))
+            segs = [np.stack([vy[i], w[i]], axis=1) for i in range(states.shape[0])]
+            pieces = [np.stack([s[:-1], s[1:]], axis=1) for s in segs]
+            lc = LineCollection(np.concatenate(pieces), cmap="plasma", norm=norm, lw=0.9)
+            lc.set_array(np.concatenate([0.5 * (v[:-1] + v[1:]) for v in vx]))
+            ax.add_collection(lc)
+            fig.colorbar(lc, ax=ax, label="longitudinal velocity vx [m/s]")
+            line_color = "0.3"
+        else:
+            for i in range(states.shape[0]):
+                ax.plot(vy[i], w[i], lw=0.8, color="C0", alpha=0.85)
+            line_color = "C0"
+        ax.plot(vy[:, 0], w[:, 0], "o", color="k", ms=3, label="start points")
+        ax.plot(last[:, 0], last[:, 1], "x", color="C3", ms=4, label="end points")
+        if xlim:
+            ax.set_xlim(*xlim)
+        if ylim:
+            ax.set_ylim(*ylim)
+        if arrows:
+            _direction_arrows(ax, states[..., :2], line_color)
+        ax.plot(*equilibrium, "*", color="red", ms=15, mec="k", label=equilibrium_label, zorder=5)
+    ax.set_xlabel("lateral velocity vy [m/s]")
+    ax.set_ylabel("yaw rate ω [rad/s]")
+    ax.legend(loc="upper right", fontsize=8, framealpha=0.85)
+    fig.suptitle(title, fontsize=10)
+    return fig
+
+
+def _last_finite(tr: np.ndarray) -> np.ndarray:
+    ok = np.all(np.isfinite(tr), axis=1)
+    return tr[np.nonzero(ok)[0][-1]] if ok.any() else np.full(tr.shape[1], np.nan)
+
+
+def _direction_arrows(ax: Any, paths: np.ndarray, color: str) -> None:
+    """One arrow per trajectory, at a third of its visible arc length, pointing along the motion."""
+    x0, x1 = ax.get_xlim()
+    y0, y1 = ax.get_ylim()
+    sx, sy = (x1 - x0) or 1.0, (y1 - y0) or 1.0
+    for p in paths:
+        ok = np.all(np.isfinite(p), axis=1) & (p[:, 0] >= x0) & (p[:, 0] <= x1) & (p[:, 1] >= y0) & (p[:, 1] <= y1)
+        q = p[ok]
+        if len(q) < 3:
+            continue
+        d = np.hypot(np.diff(q[:, 0]) / sx, np.diff(q[:, 1]) / sy)
+        s = np.concatenate([[0.0], np.cumsum(d)])
+        if s[-1] < 0.02:  # barely moves in view: no arrow
+            continue
+        k = int(np.searchsorted(s, s[-1] / 3.0))
+        k = min(max(k, 0), len(q) - 2)
+        j = k + 1
+        while j < len(q) - 1 and np.hypot((q[j, 0] - q[k, 0]) / sx, (q[j, 1] - q[k, 1]) / sy) < 0.01:
+            j += 1
+        ax.annotate(
+            "", xy=tuple(q[j]), xytext=tuple(q[k]),
+            arrowprops=dict(arrowstyle="-|>", color=color, lw=0.8, mutation_scale=10),
+        )  # fmt: skip
+
+
+# ---------------------------------------------------------------------------------------------
+# Output
+# ---------------------------------------------------------------------------------------------
+
+
+def figure_bytes(fig: Figure, fmt: str = "png") -> bytes:
+    buf = io.BytesIO()
+    fig.savefig(buf, format=fmt, metadata={"Software": None} if fmt == "png" else None)
+    return buf.getvalue()
+
+
+def save_figure(fig: Figure, path: str | Path) -> Path:
+    """Write a figure atomically (temporary file, then rename); the format follows the suffix."""
+    path = Path(path)
+    atomic_write_bytes(path, figure_bytes(fig, figure_format(path)))
+    return path
+
+
+def phase_limits(
+    states: np.ndarray, vy_range: tuple[float, float], w_range: tuple[float, float], grow: float = 1.5
+) -> tuple[tuple[float, float], tuple[float, float]]:
+    """View of a phase portrait: the start box widened to the trajectories' finite extent, but at
+    most ``grow`` times the box (so diverging trajectories run off the figure instead of
+    squeezing it)."""
+    lims = []
+    for k, (lo, hi) in enumerate((vy_range, w_range)):
+        c, h = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        v = states[..., k]
+        v = v[np.isfinite(v)]
+        a, b = (float(v.min()), float(v.max())) if v.size else (lo, hi)
+        a, b = max(min(a, lo), c - grow * h), min(max(b, hi), c + grow * h)
+        pad = 0.03 * (b - a)
+        lims.append((a - pad, b + pad))
+    return lims[0], lims[1]
