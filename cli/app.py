@@ -116,8 +116,21 @@ def main_options(
 # ---------------------------------------------------------------------------------------------
 
 
+def _parse_dof(text: str | int) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise typer.BadParameter(f"'{text}' is not a model; choose one of: 2, 3, 5") from None
+
+
 def opt_dof(default: int = 3) -> Any:
-    return typer.Option(default, "--dof", help="Model: 2 (eq. 1), 3 (eq. 2) or 5 (eq. 3) degrees of freedom.")
+    return typer.Option(
+        default,
+        "--dof",
+        parser=_parse_dof,
+        metavar="{2,3,5}",
+        help="Model: 2 (eq. 1), 3 (eq. 2) or 5 (eq. 3) degrees of freedom.",
+    )
 
 
 def opt_road() -> Any:

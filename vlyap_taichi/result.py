@@ -115,8 +115,8 @@ def load(path: str | Path) -> Result:
     try:
         with np.load(path, allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}
-    except (zipfile.BadZipFile, ValueError, OSError, EOFError) as exc:
-        raise ResultError(f"{path}: not a vlyap result file ({type(exc).__name__})") from None
+    except (zipfile.BadZipFile, ValueError, OSError, EOFError):
+        raise ResultError(f"{path}: not a vlyap result file (not a NumPy .npz archive)") from None
     if "meta" not in arrays:
         raise ResultError(f"{path}: not a vlyap result file (no 'meta' entry)")
     try:
