@@ -378,3 +378,20 @@ def test_params_bad_input(tmp_path, capfd, monkeypatch, args, msg):
     assert main(["params", *args]) == 2
     assert msg in one_error_line(capfd)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_backend_fallback_is_warned_and_recorded(tmp_path, capfd, monkeypatch):
+    """Taichi falls back to CPU silently when a GPU backend is missing: the CLI says so on stderr."""
+    from vlyap_taichi import backend
+
+    monkeypatch.setattr(backend, "init", lambda arch="cpu", threads=None: "cpu")
+    out = tmp_path / "r.npz"
+    assert main(["run", "--dof", "2", *SMALL, "--arch", "cuda", "--out", str(out), "--no-figure"]) == 0
+    err = capfd.readouterr().err
+    assert "vlyap run: warning: asked for --arch cuda, Taichi fell back to cpu" in err
+    assert load(out).meta["arch"] == "cpu"
+    assert (
+        main(["phase", "--nvy", "2", "--nw", "2", "--t-end", "0.1", "--arch", "auto", "--out", str(tmp_path / "p.png")])
+        == 0
+    )
+    assert "--arch auto found no GPU backend; running on cpu" in capfd.readouterr().err
