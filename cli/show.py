@@ -17,7 +17,7 @@ def show(
 ) -> None:
     """Summarise a result: settings, backend, run time, exponent statistics, failed points."""
     from vlyap_taichi.result import load
-    from vlyap_taichi.summary import format_summary, summarize, warnings
+    from vlyap_taichi.summary import format_summary, summarize, summary_warnings
 
     s = summarize(load(result))
     s = {"file": str(result), **s}
@@ -25,5 +25,5 @@ def show(
         print(json.dumps(s, indent=2, allow_nan=False))
     else:
         print(format_summary(s))
-    for w in warnings(s):
+    for w in summary_warnings(s):
         log(f"vlyap show: warning: {w}")

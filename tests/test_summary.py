@@ -8,7 +8,7 @@ import pytest
 from vlyap_taichi import plotting
 from vlyap_taichi.api import compute
 from vlyap_taichi.grid import Grid
-from vlyap_taichi.summary import format_summary, summarize, warnings
+from vlyap_taichi.summary import format_summary, summarize, summary_warnings
 
 
 @pytest.fixture(scope="module")
@@ -23,7 +23,7 @@ def test_summary_fields(res):
     assert s["lle"]["min"] == pytest.approx(res["lle"].min()) and s["lsum"]["max"] == pytest.approx(res["lsum"].max())
     assert s["lle"]["median"] == pytest.approx(np.median(res["lle"]))
     assert s["backend"]["arch"] == "cpu" and s["run_time_s"]["wall"] > 0
-    assert s["sum_minus_trace_max"] < 1e-3 and warnings(s) == []
+    assert s["sum_minus_trace_max"] < 1e-3 and summary_warnings(s) == []
     text = format_summary(s)
     assert "4 x 3 points" in text and "1/s" in text
 

@@ -142,7 +142,7 @@ def map_figure(data: MapData | Result, *, cmap: str = DEFAULT_CMAP, **mask: floa
     if isinstance(data, Result):
         data = map_data(data, **mask)
     check_cmap(cmap)
-    fig = Figure(figsize=(12.5, 5.2), dpi=DPI, layout="constrained")
+    fig = Figure(figsize=(12.5, 5.6), dpi=DPI, layout="constrained")
     FigureCanvasAgg(fig)
     axes = fig.subplots(1, 2)
     failed_cmap = ListedColormap([FAILED_COLOR])
@@ -168,6 +168,7 @@ def map_figure(data: MapData | Result, *, cmap: str = DEFAULT_CMAP, **mask: floa
             if data.n_failed:
                 ax.scatter(data.x[data.failed], data.y[data.failed], color=FAILED_COLOR, marker="x", s=24)
             ax.set_facecolor("white")
+            ax.margins(0.08)
         fig.colorbar(mesh, ax=ax, label=panel.label)
         ax.set_xlabel("initial lateral velocity vy [m/s]")
         ax.set_ylabel("initial yaw rate ω [rad/s]")
@@ -181,7 +182,8 @@ def map_figure(data: MapData | Result, *, cmap: str = DEFAULT_CMAP, **mask: floa
                     label=f"below {panel.threshold:g} {data.unit} (hidden): {int(panel.hidden.sum())}",
                 )
             )
-        ax.legend(handles=handles, loc="upper right", fontsize=8, framealpha=0.85)
+        # below the axes, so that no cell is hidden behind it
+        ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2, fontsize=8, frameon=False)
     fig.suptitle(data.title, fontsize=10)
     return fig
 

@@ -94,7 +94,7 @@ def summarize(result: Result) -> dict[str, Any]:
     }
 
 
-def warnings(summary: dict[str, Any]) -> list[str]:
+def summary_warnings(summary: dict[str, Any]) -> list[str]:
     """Things a reader of the summary should notice (for stderr)."""
     out = []
     if summary["points"] and summary["failed"]:
@@ -149,7 +149,7 @@ def format_summary(s: dict[str, Any]) -> str:
         ("road", f"{s['road']} (mu = {_num(s['mu'])})"),
         ("vehicle", s["vehicle"] + (f" with {ov}" if ov else "")),
         ("vx0, delta_f", f"{_num(s['vx0_m_s'])} m/s, {_num(s['delta_rad'])} rad (v_eps {_num(s['v_eps_m_s'])} m/s)"),
-        ("grid", grid),
+        ("grid" if src["kind"] == "grid" else "points", grid),
         ("T, dt", f"{_num(s['t_end_s'])} s, {_num(s['dt_s'])} s ({s['steps']} steps)"),
         ("method", f"{s['method']}, renorm {s['renorm']}, initial frame {s['initial_frame']}"),
         ("log base", f"{s['log_base']} (exponents in {unit})"),
