@@ -167,9 +167,97 @@ def opt_delta() -> Any:
 
 
 def opt_v_eps() -> Any:
+    from vlyap_taichi.api import DEFAULT_V_EPS
+
     return typer.Option(
-        0.0, "--v-eps", help="Low-speed floor of the slip denominators [m/s] (0 = the paper's equations)."
+        DEFAULT_V_EPS,
+        "--v-eps",
+        help="Low-speed floor of the slip denominators and of vx in the slip angles [m/s] "
+        "(0 = the paper's equations exactly).",
     )
+
+
+def opt_vy_range() -> Any:
+    return typer.Option("-10:10", "--vy-range", metavar="LOW:HIGH", help="Initial lateral speed range [m/s].")
+
+
+def opt_w_range() -> Any:
+    return typer.Option("-1:1", "--w-range", metavar="LOW:HIGH", help="Initial yaw-rate range [rad/s].")
+
+
+def opt_nvy() -> Any:
+    return typer.Option(81, "--nvy", help="Number of vy grid points (>= 2; nvy x nw <= 1e8).")
+
+
+def opt_nw() -> Any:
+    return typer.Option(51, "--nw", help="Number of yaw-rate grid points (>= 2).")
+
+
+def opt_points() -> Any:
+    return typer.Option(
+        None,
+        "--points",
+        metavar="FILE.csv",
+        help="CSV of initial points, rows vy,w | vy,w,vx | all states [m/s, rad/s, m/s, rad/s, rad/s], "
+        "evaluated instead of the grid. [default: none]",
+    )
+
+
+def opt_t_end() -> Any:
+    return typer.Option(100.0, "--t-end", help="Horizon T [s].")
+
+
+def opt_dt() -> Any:
+    return typer.Option(
+        0.01, "--dt", help="Output step [s]: the RK4 step (rk4) or the largest sub-step (rk4-rho); T/dt whole."
+    )
+
+
+def opt_renorm() -> Any:
+    return typer.Option(1, "--renorm", help="Gram-Schmidt every N steps (>= 1; rk4 only, rk4-rho: every sub-step).")
+
+
+def opt_method() -> Any:
+    from vlyap_taichi.api import DEFAULT_METHOD
+
+    return typer.Option(
+        DEFAULT_METHOD,
+        "--method",
+        help="Integrator: rk4-rho (RK4 sub-steps with h * spectral bound of J <= 1, resolving the stiff "
+        "wheel-spin and low-speed modes) or rk4 (fixed step dt, the paper's procedure).",
+    )
+
+
+def opt_log_base() -> Any:
+    return typer.Option("e", "--log-base", help="Logarithm base of the exponents: e (1/s) or 2 (bit/s, eq. 9).")
+
+
+def opt_initial_frame() -> Any:
+    return typer.Option(
+        "identity",
+        "--initial-frame",
+        metavar="identity|random[:SEED]",
+        help="Initial tangent frame: identity (the paper's) or a random orthonormal frame (seeded).",
+    )
+
+
+def build_source(
+    dof: int, vx0: float, mp: Any, points: Path | None, vy_range: str, w_range: str, nvy: int, nw: int
+) -> tuple[Any, int]:
+    """The grid (or None for a points file, which is validated here) and the number of points."""
+    from vlyap_taichi.grid import Grid, full_states, parse_range, read_points
+
+    if points is not None:
+        return None, full_states(read_points(points), dof, vx0, mp).shape[0]
+    return Grid(parse_range(vy_range, "vy-range"), parse_range(w_range, "w-range"), nvy, nw), nvy * nw
+
+
+def npz_path(out: Path | None, default: str) -> Path:
+    """The result path, with a .npz suffix."""
+    p = out if out is not None else Path(default)
+    if p.suffix != ".npz":
+        p = p.with_suffix(p.suffix + ".npz") if p.suffix else p.with_suffix(".npz")
+    return p
 
 
 def opt_arch() -> Any:
@@ -257,29 +345,20 @@ def run(
     set_: list[str] = opt_set(),
     vx0: float = opt_vx0(),
     delta: float = opt_delta(),
-    vy_range: str = typer.Option("-10:10", "--vy-range", metavar="LOW:HIGH", help="Initial lateral speed range [m/s]."),
-    w_range: str = typer.Option("-1:1", "--w-range", metavar="LOW:HIGH", help="Initial yaw-rate range [rad/s]."),
-    nvy: int = typer.Option(81, "--nvy", help="Number of vy grid points (>= 2; nvy x nw <= 1e8)."),
-    nw: int = typer.Option(51, "--nw", help="Number of yaw-rate grid points (>= 2)."),
-    points: Path | None = typer.Option(
-        None,
-        "--points",
-        metavar="FILE.csv",
-        help="CSV of initial points, rows vy,w | vy,w,vx | all states [m/s, rad/s, m/s, rad/s, rad/s], "
-        "evaluated instead of the grid. [default: none]",
-    ),
-    t_end: float = typer.Option(100.0, "--t-end", help="Horizon T [s]."),
-    dt: float = typer.Option(0.01, "--dt", help="Output / RK4 step [s] (T must be a whole number of steps)."),
-    renorm: int = typer.Option(1, "--renorm", help="Gram-Schmidt every N steps (>= 1; rk4 method)."),
-    method: str = typer.Option(
-        "rk4",
-        "--method",
-        help="Integrator: rk4 (fixed step, the paper's) or rk4-rho "
-        "(sub-steps bounded by the Jacobian's spectral radius).",
-    ),
+    vy_range: str = opt_vy_range(),
+    w_range: str = opt_w_range(),
+    nvy: int = opt_nvy(),
+    nw: int = opt_nw(),
+    points: Path | None = opt_points(),
+    t_end: float = opt_t_end(),
+    dt: float = opt_dt(),
+    renorm: int = opt_renorm(),
+    method: str = opt_method(),
     v_eps: float = opt_v_eps(),
-    log_base: str = typer.Option(
-        "e", "--log-base", help="Logarithm base of the exponents: e (1/s) or 2 (bit/s, eq. 9)."
+    log_base: str = opt_log_base(),
+    initial_frame: str = opt_initial_frame(),
+    check: bool = typer.Option(
+        False, "--check", help="Also rerun a sample of up to 64 points at the 4x finer setting and report the change."
     ),
     out: Path | None = typer.Option(
         None, "--out", metavar="FILE.npz", help="Result file. [default: vlyap-<dof>dof-<road>.npz]"
@@ -304,25 +383,18 @@ def run(
 ) -> None:
     """Compute the Lyapunov spectrum of every point of a vy-w grid; write a result file and its figure."""
     from vlyap_taichi import api, plotting
-    from vlyap_taichi.grid import Grid, full_states, parse_range, read_points
 
     check_arch(arch, threads)
     vehicle_src, overrides, mp = resolve_params(dof, road, vehicle, params_file, set_, vx0, delta, v_eps)
     api.parse_log_base(log_base)
+    api.parse_frame(initial_frame)
     api.get_integrator(method)
     api.validate_times(t_end, dt, renorm)
-    if points is not None:
-        n_points = full_states(read_points(points), dof, vx0, mp).shape[0]
-        grid = None
-    else:
-        grid = Grid(parse_range(vy_range, "vy-range"), parse_range(w_range, "w-range"), nvy, nw)
-        n_points = nvy * nw
+    grid, n_points = build_source(dof, vx0, mp, points, vy_range, w_range, nvy, nw)
     check_range_option(lle_min, "--lle-min")
     check_range_option(lsum_min, "--lsum-min")
     plotting.check_cmap(cmap)
-    out_path = out if out is not None else Path(f"vlyap-{dof}dof-{road}.npz")
-    if out_path.suffix != ".npz":
-        out_path = out_path.with_suffix(out_path.suffix + ".npz") if out_path.suffix else out_path.with_suffix(".npz")
+    out_path = npz_path(out, f"vlyap-{dof}dof-{road}.npz")
     fig_path = out_path.with_suffix(".png")
     check_writable(out_path)
     init_backend(arch, threads, "run")
@@ -340,8 +412,20 @@ def run(
         res = api.compute(
             dof=dof, road=road, vehicle=vehicle_src, overrides=overrides, vx0=vx0, delta=delta, v_eps=v_eps,
             grid=grid, points=points, t_end=t_end, dt=dt, renorm=renorm, method=method, log_base=log_base,
-            arch=arch, threads=threads, progress=progress,
+            initial_frame_kind=initial_frame, arch=arch, threads=threads, progress=progress,
         )  # fmt: skip
+        if check:
+            summary = api.check_sample(
+                res, dof=dof, road=road, vehicle=vehicle_src, overrides=overrides, vx0=vx0, delta=delta,
+                v_eps=v_eps, t_end=t_end, dt=dt, renorm=renorm, method=method, log_base=log_base,
+                initial_frame_kind=initial_frame,
+            )  # fmt: skip
+            log(
+                f"vlyap run --check: {summary['n_points']} sampled points at the {summary['factor']}x finer "
+                f"setting: {100 * summary['share_converged']:.1f} % converged (|dLLE| <= {summary['lle_tol']:g}, "
+                f"|dsum|/|sum| <= {summary['sum_tol_rel']:g}); max |dLLE| {summary['max_abs_d_lle']:.2e}, "
+                f"max dsum {summary['max_d_lsum_rel']:.2e}"
+            )
         res.save(out_path)
     except KeyboardInterrupt:
         if bar is not None:

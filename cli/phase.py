@@ -60,7 +60,9 @@ def phase(
     nvy: int = typer.Option(11, "--nvy", help="Start points along vy (>= 2; a coarse version of the run grid)."),
     nw: int = typer.Option(9, "--nw", help="Start points along the yaw rate (>= 2)."),
     t_end: float = typer.Option(20.0, "--t-end", help="Length of each trajectory [s]."),
-    dt: float = typer.Option(0.01, "--dt", help="RK4 step [s] (the same integrator as `vlyap run`)."),
+    dt: float = typer.Option(
+        0.01, "--dt", help="Output step [s]; RK4 sub-steps resolve stiff modes as in `vlyap run --method rk4-rho`."
+    ),
     samples: int = typer.Option(1000, "--samples", help=f"Recorded points per trajectory (2..{MAX_SAMPLES})."),
     zoom: bool = typer.Option(False, "--zoom", help="Start points in a small box around the equilibrium (Fig. 6b)."),
     vx_as: str = typer.Option(
@@ -119,7 +121,7 @@ def phase(
     tr = trajectories(model, x0, mp.vector(), t_end=t_end, dt=dt, every=every)
     xlim, ylim = plotting.phase_limits(tr.states, vy_r, w_r, grow=1.2 if zoom else 1.5)
     meta = {"model": {"dof": dof}, "road": mp.road.name, "mu": mp.road.mu, "vehicle": mp.vehicle.name,
-            "vx0": vx0, "delta": mp.delta, "t_end": t_end, "dt": dt, "method": "rk4"}  # fmt: skip
+            "vx0": vx0, "delta": mp.delta, "t_end": t_end, "dt": dt, "method": "rk4-rho"}  # fmt: skip
     title = "Phase portrait" + (" near the equilibrium" if zoom else "") + ": " + plotting.run_title(meta)
     fig = plotting.phase_figure(
         tr.states, title=title, equilibrium=eq_xy, equilibrium_label=label, xlim=xlim, ylim=ylim, vx_as=vx_as

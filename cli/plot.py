@@ -27,6 +27,11 @@ def plot(
         "paper. [default: none]",
     ),
     cmap: str = typer.Option("viridis", "--cmap", help="Matplotlib colour map."),
+    asymptotic: bool = typer.Option(
+        False,
+        "--asymptotic",
+        help="Left panel: the asymptotic estimate of λ1 (slope of T·λ1(T) over [T/2, T]) instead of λ1(T).",
+    ),
 ) -> None:
     """Re-draw the two heat maps (largest exponent, exponent sum) from a result file."""
     from vlyap_taichi import plotting
@@ -39,6 +44,7 @@ def plot(
     plotting.figure_format(fig_path)
     res = load(result)
     check_writable(fig_path)
-    fig = plotting.map_figure(res, cmap=cmap, lle_min=lle_min, lsum_min=lsum_min)
+    panels = ("asymptotic", "lsum") if asymptotic else ("lle", "lsum")
+    fig = plotting.map_figure(plotting.map_data(res, lle_min=lle_min, lsum_min=lsum_min, panels=panels), cmap=cmap)
     plotting.save_figure(fig, fig_path)
     log(f"vlyap plot: {result} -> {fig_path}")

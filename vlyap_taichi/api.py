@@ -373,3 +373,16 @@ def converge(*, factor: int = 4, **kwargs: Any) -> tuple[Result, Result, dict[st
     }
     coarse.meta["convergence"] = summary
     return coarse, fine, summary
+
+
+def check_sample(result: Result, *, sample: int = 64, seed: int = 0, **kwargs: Any) -> dict[str, Any]:
+    """``vlyap run --check``: rerun up to ``sample`` of the result's points (seeded choice) at the
+    setting and the 4x finer one; the summary goes into ``result.meta['check']``."""
+    x0 = result["x0"].reshape(-1, result["x0"].shape[-1])
+    rng = np.random.default_rng(seed)
+    idx = np.sort(rng.choice(len(x0), size=min(sample, len(x0)), replace=False))
+    kwargs = {k: v for k, v in kwargs.items() if k not in ("grid", "points", "progress")}
+    _, _, summary = converge(points=x0[idx], **kwargs)
+    summary["sample_indices"] = idx.tolist()
+    result.meta["check"] = summary
+    return summary

@@ -107,12 +107,34 @@ def run_title(meta: dict[str, Any]) -> str:
         f"T = {meta.get('t_end', float('nan')):g} s, dt = {meta.get('dt', float('nan')):g} s, "
         f"{meta.get('method', '?')}"
     )
+    v_eps = meta.get("v_eps")
+    if isinstance(v_eps, (int, float)) and v_eps > 0:
+        line2 += f", v_eps = {v_eps:g} m/s"
     return f"{line1}\n{line2}"
 
 
-def map_data(result: Result, *, lle_min: float | None = None, lsum_min: float | None = None) -> MapData:
+#: alternative panel sets: key -> (array name, colour-bar label with {unit})
+PANELS = {
+    "lle": ("lle", "largest Lyapunov exponent λ1 [{unit}]"),
+    "lsum": ("lsum", "sum of Lyapunov exponents Σλi [{unit}]"),
+    "asymptotic": ("lle_slope", "asymptotic λ1: slope of T·λ1(T) over [T/2, T] [{unit}]"),
+    "d_lle": ("log10_abs_d_lle", "log10 |Δλ1| vs the 4x finer setting [log10 {unit}]"),
+    "d_lsum": ("log10_d_lsum_rel", "log10 |ΔΣλ| / |Σλ| vs the 4x finer setting [-]"),
+}
+
+
+def map_data(
+    result: Result,
+    *,
+    lle_min: float | None = None,
+    lsum_min: float | None = None,
+    panels: tuple[str, str] = ("lle", "lsum"),
+) -> MapData:
     """The two panels (largest exponent, exponent sum) of a result, masked where a point failed
-    or where its value lies below ``lle_min`` / ``lsum_min`` (the paper's -30 / -300 views)."""
+    or where its value lies below ``lle_min`` / ``lsum_min`` (the paper's -30 / -300 views).
+
+    ``panels`` picks other maps from :data:`PANELS` (``("asymptotic", "lsum")`` for
+    ``vlyap plot --asymptotic``; ``("d_lle", "d_lsum")`` for ``vlyap converge``)."""
     check_threshold(lle_min, "--lle-min")
     check_threshold(lsum_min, "--lsum-min")
     meta = result.meta
@@ -123,18 +145,24 @@ def map_data(result: Result, *, lle_min: float | None = None, lsum_min: float | 
     else:
         x0 = np.asarray(result["x0"], float)
         x, y = x0[..., 0].ravel(), x0[..., 1].ravel()
-    panels = []
-    for key, label, thr in (
-        ("lle", f"largest Lyapunov exponent λ1 [{unit}]", lle_min),
-        ("lsum", f"sum of Lyapunov exponents Σλi [{unit}]", lsum_min),
-    ):
-        v = np.asarray(result[key], dtype=float)
+    out_panels = []
+    for which, thr in zip(panels, (lle_min, lsum_min), strict=True):
+        key, label = PANELS[which][0], PANELS[which][1].format(unit=unit)
+        if key.startswith("log10_"):
+            src = {"log10_abs_d_lle": "d_lle", "log10_d_lsum_rel": "d_lsum_rel"}[key]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                v = np.log10(np.maximum(np.abs(np.asarray(result[src], dtype=float)), 1e-16))
+        elif key not in result:
+            raise PlotError(f"this result has no '{key}' array (made by an older vlyap?)")
+        else:
+            v = np.asarray(result[key], dtype=float)
         if not result.is_grid:
             v = v.ravel()
         bad = failed.reshape(v.shape) | ~np.isfinite(v)
         hidden = ~bad & (v < thr) if thr is not None else np.zeros(v.shape, bool)
-        panels.append(Panel(key, label, np.ma.masked_array(v, mask=bad | hidden), thr, hidden))
-    return MapData(result.is_grid, x, y, failed.reshape(panels[0].values.shape), panels, unit, run_title(meta), meta)
+        out_panels.append(Panel(key, label, np.ma.masked_array(v, mask=bad | hidden), thr, hidden))
+    shape = out_panels[0].values.shape
+    return MapData(result.is_grid, x, y, failed.reshape(shape), out_panels, unit, run_title(meta), meta)
 
 
 def map_figure(data: MapData | Result, *, cmap: str = DEFAULT_CMAP, **mask: float | None) -> Figure:

@@ -51,7 +51,32 @@ def summarize(result: Result) -> dict[str, Any]:
         d = np.abs(lsum - np.asarray(result["trace_mean"], float))[ok]
         d = d[np.isfinite(d)]
         gap = float(d.max()) if d.size else None
+    regions: dict[str, Any] = {}
+    if "outcome" in result:
+        lab = np.asarray(result["outcome"])
+        slope = np.asarray(result["lle_slope"], float) if "lle_slope" in result else None
+        neut = np.asarray(result["neutral"], bool) if "neutral" in result else None
+        rest = np.asarray(result["came_to_rest"], bool) if "came_to_rest" in result else None
+        for name, mask in (("stable", ok & (lab == 0)), ("unstable", ok & (lab > 0))):
+            k = int(mask.sum())
+            entry: dict[str, Any] = {
+                "points": k,
+                "share": k / n_points if n_points else None,
+                "lle_median": float(np.median(lle[mask])) if k else None,
+                "lsum_median": float(np.median(lsum[mask])) if k else None,
+            }
+            if slope is not None and neut is not None:
+                entry["neutral_share"] = float(neut[mask].mean()) if k else None
+                entry["asymptotic_lle_median"] = float(np.median(slope[mask])) if k else None
+            if rest is not None:
+                entry["came_to_rest_share"] = float(rest[mask].mean()) if k else None
+            regions[name] = entry
+        reg = m.get("regions", {})
+        regions["stable_area"] = reg.get("stable_area")
+        regions["stable_fraction"] = reg.get("stable_fraction")
     return {
+        "regions": regions,
+        "check": m.get("check"),
         "model": model.get("name"),
         "dof": model.get("dof"),
         "equations": model.get("reference"),
@@ -166,5 +191,34 @@ def format_summary(s: dict[str, Any]) -> str:
         ("failed", f"{s['failed']} of {s['points']} points"),
         ("|sum - tr J|", f"max {_num(s['sum_minus_trace_max'], '.2e')} {unit}"),
     ]
+    reg = s.get("regions") or {}
+    for name in ("stable", "unstable"):
+        e = reg.get(name)
+        if not e:
+            continue
+        txt = f"{e['points']} points ({100 * (e['share'] or 0):.1f} %), median LLE {_num(e['lle_median'])}, "
+        txt += f"median sum {_num(e['lsum_median'])} {unit}"
+        if e.get("neutral_share") is not None:
+            txt += (
+                f"; neutral (λ1 -> 0) {100 * e['neutral_share']:.1f} %, median asymptotic LLE "
+                f"{_num(e['asymptotic_lle_median'])} {unit}"
+            )
+        if e.get("came_to_rest_share"):
+            txt += f"; came to rest {100 * e['came_to_rest_share']:.1f} %"
+        rows.append((f"{name} region", txt))
+    if reg.get("stable_area") is not None:
+        rows.append(
+            ("stable area", f"{_num(reg['stable_area'])} m/s·rad/s ({100 * reg['stable_fraction']:.1f} % of the grid)")
+        )
+    chk = s.get("check")
+    if chk:
+        rows.append(
+            (
+                "check",
+                f"{chk['n_points']} points at the {chk['factor']}x finer setting: "
+                f"{100 * chk['share_converged']:.1f} % converged, max |dLLE| {_num(chk['max_abs_d_lle'], '.2e')}, "
+                f"max dsum {_num(chk['max_d_lsum_rel'], '.2e')}",
+            )
+        )
     width = max(len(k) for k, _ in rows)
     return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)

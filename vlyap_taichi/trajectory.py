@@ -19,7 +19,7 @@ import numpy as np
 import taichi as ti
 
 from . import backend
-from .integrators import make_rk4_step
+from .integrators import RK4_RHO, make_rk4_step
 from .lyapunov import steps_for
 from .models.base import Model
 
@@ -29,7 +29,7 @@ _KERNELS: dict[int, Any] = {}
 def _build(model: Model) -> Any:
     n, P, rhs_jac = model.n, model.n_params, model.rhs_jac
     nan = math.nan
-    rk4_step = make_rk4_step(rhs_jac, n)  # the Lyapunov kernel's step, with a zero tangent frame
+    rk4_step = make_rk4_step(rhs_jac, n, model.inertia)  # the Lyapunov kernel's step, zero frame
 
     @ti.kernel
     def record(
@@ -41,6 +41,7 @@ def _build(model: Model) -> Any:
         every: ti.i32,
         dt: ti.f64,
         escape: ti.f64,
+        zmax: ti.f64,
     ):
         for i in range(x0.shape[0]):
             p = ti.Vector([params[k] for k in ti.static(range(P))], ti.f64)
@@ -50,8 +51,10 @@ def _build(model: Model) -> Any:
                 out[i, 0, a] = xv[a]
             st = 0
             for s in range(nsteps):
-                if st == 0:
-                    x1, _Q1, _tr, _h, _rho = rk4_step(xv, Q0, p, dt, False, 0.0)
+                t_rem = dt  # sub-steps as in rk4-rho: h * spectral bound <= zmax (stiff wheel modes)
+                while st == 0 and t_rem > 1e-12 * dt:
+                    x1, _Q1, _tr, h, _rho, _rq = rk4_step(xv, Q0, p, t_rem, True, zmax)
+                    t_rem -= h
                     for a in ti.static(range(n)):
                         if not ti.abs(x1[a]) <= escape:  # also catches NaN
                             st = 1
@@ -92,8 +95,10 @@ def trajectories(
     dt: float = 0.01,
     every: int = 1,
     escape: float = 1e8,
+    zmax: float = RK4_RHO.zmax,
 ) -> Trajectories:
-    """Integrate every row of ``x0`` (N, n) by RK4 at ``dt`` to ``t_end`` [s], keeping every
+    """Integrate every row of ``x0`` (N, n) by RK4 at ``dt`` (sub-stepped where h * spectral bound
+    would exceed ``zmax``; ``zmax = 0``: fixed steps) to ``t_end`` [s], keeping every
     ``every``-th state (and the initial one)."""
     backend.ensure()
     x0 = np.ascontiguousarray(x0, dtype=np.float64)
@@ -106,7 +111,17 @@ def trajectories(
     out = np.zeros((x0.shape[0], nsamples, model.n))
     status = np.zeros(x0.shape[0], np.int32)
     if x0.shape[0]:
-        _kernel(model)(x0, np.ascontiguousarray(params, np.float64).ravel(), out, status, nsteps, every, dt, escape)
+        _kernel(model)(
+            x0,
+            np.ascontiguousarray(params, np.float64).ravel(),
+            out,
+            status,
+            nsteps,
+            every,
+            dt,
+            escape,
+            zmax if zmax > 0 else 1e300,
+        )
     t = np.arange(nsamples) * every * dt
     return Trajectories(t, out, status, tuple(model.state_names))
 
