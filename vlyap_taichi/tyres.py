@@ -8,6 +8,8 @@ which vehicle model calls it. Identities used to save transcendental calls:
 
 import taichi as ti
 
+from .elementary import atan, sincos
+
 vec3 = ti.types.vector(3, ti.f64)
 
 
@@ -21,10 +23,10 @@ def sgn_pos(x: ti.f64) -> ti.f64:
 def magic_formula(x: ti.f64, B: ti.f64, C: ti.f64, D: ti.f64, E: ti.f64):
     """Y [N] and dY/dx of Y = D sin(C atan(Bx - E(Bx - atan Bx))) (eq. 4); x in rad or unit slip."""
     bx = B * x
-    phi = bx - E * (bx - ti.atan2(bx, 1.0))
-    theta = C * ti.atan2(phi, 1.0)
+    phi = bx - E * (bx - atan(bx))
+    sin_t, cos_t = sincos(C * atan(phi))
     dphi = B * (1.0 - E + E / (1.0 + bx * bx))
-    return D * ti.sin(theta), D * C * ti.cos(theta) * dphi / (1.0 + phi * phi)
+    return D * sin_t, D * C * cos_t * dphi / (1.0 + phi * phi)
 
 
 @ti.func
@@ -61,8 +63,8 @@ def slip_angles(
     ur = (vy - lr * w) / vt
     gf = 1.0 / ((1.0 + uf * uf) * vt)
     gr = 1.0 / ((1.0 + ur * ur) * vt)
-    af = (delta - ti.atan2(uf, 1.0)) * sf
-    ar = -ti.atan2(ur, 1.0) * sr
+    af = (delta - atan(uf)) * sf
+    ar = -atan(ur) * sr
     daf = vec3(-sf * gf, -sf * gf * lf, sf * gf * uf * dvt)
     dar = vec3(-sr * gr, sr * gr * lr, sr * gr * ur * dvt)
     return af, ar, daf, dar

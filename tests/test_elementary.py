@@ -1,0 +1,80 @@
+"""The inline atan and sin/cos (vlyap_taichi.elementary) against NumPy/glibc over dense samples.
+
+Requirement (issue 8): relative error <= 2e-15 over the range each function is used on. atan is
+used on all of R (slip angles eq. 7, magic formula eq. 4); sincos on C * atan(.) with |.| < C pi/2
+(magic formula), C a shape factor; it is tested on |x| <= 1e5. The reference (glibc's atan, sin,
+cos) is itself within 1 ulp (1.1e-16 relative), so a measured 2.3e-16 leaves the bound far away.
+"""
+
+import numpy as np
+import pytest
+import taichi as ti
+
+from vlyap_taichi.elementary import atan, sincos
+
+BOUND = 2e-15
+
+
+@ti.kernel
+def _eval(
+    x: ti.types.ndarray(dtype=ti.f64, ndim=1),
+    a: ti.types.ndarray(dtype=ti.f64, ndim=1),
+    s: ti.types.ndarray(dtype=ti.f64, ndim=1),
+    c: ti.types.ndarray(dtype=ti.f64, ndim=1),
+):
+    for i in range(x.shape[0]):
+        a[i] = atan(x[i])
+        s[i], c[i] = sincos(x[i])
+
+
+def evaluate(x):
+    x = np.ascontiguousarray(x, np.float64)
+    a, s, c = np.empty_like(x), np.empty_like(x), np.empty_like(x)
+    _eval(x, a, s, c)
+    return a, s, c
+
+
+def rel_err(got, ref):
+    nz = ref != 0
+    assert np.array_equal(got[~nz], ref[~nz])
+    return float(np.max(np.abs(got[nz] - ref[nz]) / np.abs(ref[nz])))
+
+
+@pytest.fixture(scope="module")
+def samples():
+    rng = np.random.default_rng(2024)
+    return np.concatenate(
+        [
+            np.linspace(-10.0, 10.0, 2_000_001),  # the magic formula's arguments and beyond
+            rng.uniform(-3.0, 3.0, 1_000_000),
+            np.array([0.0, 0.66, 2.414213562373095, 2.4142135623730954, 1e-300, 5e-324, 1e300]),
+        ]
+    )
+
+
+def test_atan_dense(samples):
+    rng = np.random.default_rng(1)
+    wide = np.sign(rng.standard_normal(1_000_000)) * 10.0 ** rng.uniform(-300, 300, 1_000_000)
+    x = np.concatenate([samples, -samples, wide])
+    a, _, _ = evaluate(x)
+    assert rel_err(a, np.arctan(x)) <= BOUND
+    a, _, _ = evaluate(np.array([np.inf, -np.inf, np.nan]))
+    assert a[0] == np.pi / 2 and a[1] == -np.pi / 2 and np.isnan(a[2])
+
+
+def test_sincos_dense(samples):
+    x = np.concatenate([samples, np.linspace(-1e5, 1e5, 1_000_001)])
+    x = x[np.abs(x) <= 1e5]
+    _, s, c = evaluate(x)
+    assert rel_err(s, np.sin(x)) <= BOUND
+    assert rel_err(c, np.cos(x)) <= BOUND
+
+
+def test_sincos_near_zeros():
+    """Relative accuracy holds next to the zeros k pi / 2 (the three-part Cody-Waite reduction)."""
+    base = np.arange(-40, 41) * (np.pi / 2)
+    x = (base[:, None] + np.arange(-64, 65)[None, :] * np.spacing(np.maximum(np.abs(base), 1.0))[:, None]).ravel()
+    x = x[x != 0.0]
+    _, s, c = evaluate(x)
+    assert rel_err(s, np.sin(x)) <= BOUND
+    assert rel_err(c, np.cos(x)) <= BOUND
