@@ -17,3 +17,4 @@ def taichi_backend():
 def pytest_configure(config):
     config.addinivalue_line("markers", "slow: long-running (excluded from CI with -m 'not slow')")
     config.addinivalue_line("markers", "gpu: needs a CUDA GPU (skipped without one)")
+    config.addinivalue_line("markers", "bench_smoke: benchmarks/run.py --smoke (a few seconds; runs in CI)")

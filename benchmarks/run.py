@@ -1,0 +1,204 @@
+"""Benchmarks of the Lyapunov kernels (issue 8): compile times, run times, ratios, accuracy.
+
+For each row (a DOF with the fixed-step RK4, or the 5-DOF robust method) on the paper grid it
+measures, in one run:
+
+* cold compile: a new process with an empty Taichi offline cache (a temporary directory);
+* warm compile: a second new process that finds that cache filled;
+* run time of ``vlyap_taichi.compute`` (kernel time, excluding compile) and point-steps/s;
+* the same algorithm in plain NumPy (``tests/reference/lyapunov_numpy.py``, vectorised across
+  points, one core) timed over ``--numpy-t-end`` and scaled to the horizon per point-step;
+* with ``--baseline-rev REV``: the kernel of that git revision (e.g. the unoptimised one), run
+  the same way, its time and the largest change of the exponents against it, with each point's
+  conditioning measured by re-running the baseline with dt changed by one ulp.
+
+Prints a table and writes JSON (``--json``). ``--smoke`` is a few-second run on a tiny grid.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))
+
+CHILD = r"""
+import json, sys, time
+import numpy as np
+from vlyap_taichi import backend
+dof, method, threads, mode, out, nvy, nw, t_end, dt = sys.argv[1:10]
+threads = None if threads == "all" else int(threads)
+backend.init("cpu", threads)
+import vlyap_taichi as vl
+from vlyap_taichi.api import get_integrator, get_model, model_params, warm_up
+from vlyap_taichi.grid import Grid
+model = get_model(int(dof))
+compile_s = warm_up(model, get_integrator(method), model_params("sedan", "high").vector()[None, :])
+res = {"compile_s": compile_s}
+if mode == "run":
+    g = Grid(nvy=int(nvy), nw=int(nw))
+    t0 = time.perf_counter()
+    r = vl.compute(dof=int(dof), road="high", grid=g, t_end=float(t_end), dt=float(dt), method=method)
+    res.update(kernel_s=r.meta["timings"]["kernel_s"], wall_s=time.perf_counter() - t0,
+               rk4_steps=int(r["rk4_steps"].sum()), n_failed=int(r.meta["n_failed"]))
+    np.save(out, r["spectrum"].reshape(-1, int(dof)))
+print(json.dumps(res))
+"""
+
+
+def child(code_dir: Path, cache: Path, args: list[str]) -> dict:
+    """Run CHILD in a new process against the package in ``code_dir`` with the offline cache ``cache``."""
+    env = dict(os.environ, PYTHONPATH=str(code_dir), TI_OFFLINE_CACHE_FILE_PATH=str(cache))
+    env.pop("TI_OFFLINE_CACHE", None)
+    p = subprocess.run(
+        [sys.executable, "-c", CHILD, *args], env=env, capture_output=True, text=True, cwd=tempfile.gettempdir()
+    )
+    if p.returncode != 0:
+        raise RuntimeError(f"benchmark child failed ({args}):\n{p.stderr[-3000:]}")
+    return json.loads(p.stdout.strip().splitlines()[-1])
+
+
+def export_revision(rev: str, dest: Path) -> Path:
+    """``git archive`` of ``rev`` unpacked into ``dest`` (its vlyap_taichi package is what runs)."""
+    dest.mkdir(parents=True, exist_ok=True)
+    arc = subprocess.run(["git", "-C", str(ROOT), "archive", rev], check=True, capture_output=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(dest)], input=arc, check=True)
+    return dest
+
+
+def numpy_time(dof: int, nvy: int, nw: int, t_end: float, dt: float) -> dict:
+    """Time the NumPy twin of the algorithm on the grid over ``t_end``; returns point-steps/s."""
+    from reference.lyapunov_numpy import lyapunov
+
+    from vlyap_taichi.api import model_params
+    from vlyap_taichi.grid import Grid, full_states
+
+    mp = model_params("sedan", "high")
+    x0 = full_states(Grid(nvy=nvy, nw=nw).points(), dof, 30.0, mp)
+    steps = int(round(t_end / dt))
+    t0 = time.perf_counter()
+    lyapunov(dof, x0, mp, t_end, dt)
+    sec = time.perf_counter() - t0
+    return {"seconds": sec, "t_end": t_end, "point_steps_per_s": len(x0) * steps / sec}
+
+
+def machine() -> dict:
+    cpu = platform.processor()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(), "numpy": np.__version__}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--rows", default="2,3,5,5-rho", help="comma list of 2, 3, 5 (fixed RK4) and 5-rho (robust)")
+    ap.add_argument("--threads", default="all", help="CPU threads for the kernels ('all' = every core)")
+    ap.add_argument("--nvy", type=int, default=81)
+    ap.add_argument("--nw", type=int, default=51)
+    ap.add_argument("--t-end", type=float, default=100.0)
+    ap.add_argument("--dt", type=float, default=0.01)
+    ap.add_argument("--numpy-t-end", type=float, default=10.0, help="horizon the NumPy twin is timed over [s]")
+    ap.add_argument("--baseline-rev", default=None, help="git revision whose kernel is the ratio baseline")
+    ap.add_argument("--json", default=None, help="write the results here")
+    ap.add_argument("--smoke", action="store_true", help="tiny grid and horizon: a few seconds")
+    a = ap.parse_args(argv)
+    if a.smoke:
+        a.rows, a.nvy, a.nw, a.t_end, a.numpy_t_end, a.baseline_rev = "2", 4, 3, 0.2, 0.2, None
+
+    work = Path(tempfile.mkdtemp(prefix="vlyap-bench-"))
+    base_dir = export_revision(a.baseline_rev, work / "baseline") if a.baseline_rev else None
+    n_points = a.nvy * a.nw
+    steps = int(round(a.t_end / a.dt))
+    rows = []
+    for row in a.rows.split(","):
+        dof = int(row.split("-")[0])
+        method = "rk4-rho" if row.endswith("rho") else "rk4"
+        grid = [str(a.nvy), str(a.nw), repr(a.t_end), repr(a.dt)]
+        cache = work / f"cache-{row}"
+        cold = child(ROOT, cache, [str(dof), method, a.threads, "compile", "-", *grid])
+        out = work / f"spec-{row}.npy"
+        run = child(ROOT, cache, [str(dof), method, a.threads, "run", str(out), *grid])
+        r = {
+            "row": row,
+            "dof": dof,
+            "method": method,
+            "points": n_points,
+            "steps": steps,
+            "compile_cold_s": cold["compile_s"],
+            "compile_warm_s": run["compile_s"],
+            "run_s": run["kernel_s"],
+            "rk4_steps": run["rk4_steps"],
+            "n_failed": run["n_failed"],
+            "point_steps_per_s": n_points * steps / run["kernel_s"],
+        }
+        if method == "rk4":
+            npy = numpy_time(dof, a.nvy, a.nw, min(a.numpy_t_end, a.t_end), a.dt)
+            r["numpy"] = npy
+            r["numpy_s_scaled"] = n_points * steps / npy["point_steps_per_s"]
+            r["speedup_vs_numpy"] = r["numpy_s_scaled"] / r["run_s"]
+        if base_dir is not None:
+            bcache = work / f"bcache-{row}"
+            bout, bout2 = work / f"bspec-{row}.npy", work / f"bspec-ulp-{row}.npy"
+            b = child(base_dir, bcache, [str(dof), method, a.threads, "run", str(bout), *grid])
+            grid_ulp = grid[:3] + [repr(a.dt * (1 + 2.0**-52))]
+            child(base_dir, bcache, [str(dof), method, a.threads, "run", str(bout2), *grid_ulp])
+            s, s0, s1 = np.load(out), np.load(bout), np.load(bout2)
+            diff = np.abs(s - s0).max(axis=1)
+            sens = np.abs(s1 - s0).max(axis=1)
+            good = sens <= 1e-12
+            r["baseline"] = {
+                "rev": a.baseline_rev,
+                "run_s": b["kernel_s"],
+                "speedup": b["kernel_s"] / r["run_s"],
+                "max_abs_change": float(np.nanmax(diff)),
+                "points_changed_gt_1e-10": int(np.sum(diff > 1e-10)),
+                "ill_conditioned_points": int(np.sum(~good)),
+                "max_abs_change_well_conditioned": float(np.nanmax(diff[good], initial=0.0)),
+                "nan_pattern_equal": bool(np.array_equal(np.isnan(s), np.isnan(s0))),
+            }
+        rows.append(r)
+        print(format_row(r), flush=True)
+    doc = {
+        "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        "machine": machine(),
+        "settings": vars(a),
+        "rows": rows,
+    }
+    if a.json:
+        Path(a.json).write_text(json.dumps(doc, indent=1))
+    return 0
+
+
+def format_row(r: dict) -> str:
+    s = (
+        f"{r['row']:>6}: compile cold {r['compile_cold_s']:5.2f} s, warm {r['compile_warm_s']:5.2f} s; "
+        f"run {r['run_s']:7.2f} s ({r['point_steps_per_s'] / 1e6:6.2f} M point-steps/s)"
+    )
+    if "numpy" in r:
+        s += f"; NumPy {r['numpy_s_scaled']:7.1f} s ({r['speedup_vs_numpy']:5.1f}x)"
+    if "baseline" in r:
+        b = r["baseline"]
+        s += (
+            f"; baseline {b['run_s']:6.2f} s ({b['speedup']:4.2f}x), max |d lambda| {b['max_abs_change']:.1e} "
+            f"(well-conditioned {b['max_abs_change_well_conditioned']:.1e}, ill {b['ill_conditioned_points']})"
+        )
+    return s
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

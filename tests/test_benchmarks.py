@@ -1,0 +1,27 @@
+"""benchmarks/run.py --smoke: the benchmark machinery runs end to end in a few seconds."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.bench_smoke
+def test_benchmark_smoke(tmp_path):
+    out = tmp_path / "bench.json"
+    p = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "run.py"), "--smoke", "--json", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert p.returncode == 0, p.stderr[-2000:]
+    doc = json.loads(out.read_text())
+    (row,) = doc["rows"]
+    assert row["dof"] == 2 and row["points"] == 12 and row["n_failed"] == 0
+    for key in ("compile_cold_s", "compile_warm_s", "run_s", "point_steps_per_s", "speedup_vs_numpy"):
+        assert row[key] > 0
