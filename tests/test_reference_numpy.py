@@ -37,7 +37,7 @@ def test_numpy_jacobian_with_low_speed_floor():
 def test_numpy_lyapunov_matches_kernel(dof):
     """Same algorithm, same numbers: well-conditioned points of the high road agree to 1e-9 1/s."""
     pts = np.array([[1.0, 0.1], [-3.0, 0.2], [0.5, -0.05]])
-    res = vl.compute(dof=dof, road="high", points=pts, t_end=2.0, dt=0.01)
+    res = vl.compute(dof=dof, road="high", points=pts, t_end=2.0, dt=0.01, method="rk4")
     x0 = res["x0"]
     spec, trm, _ = lyapunov(dof, x0, model_params("sedan", "high"), 2.0, 0.01)
     assert np.max(np.abs(-np.sort(-spec, axis=1) - res["spectrum"])) <= 1e-9

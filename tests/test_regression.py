@@ -1,7 +1,7 @@
 """Optimised kernels against stored results of the *unoptimised* kernel (issue 8).
 
 ``tests/data/unoptimised_reference.json`` was produced by ``tests/data/make_unoptimised_reference.py``
-run on commit 74c9ad9 (before any optimisation: glibc atan2/sin/cos/log, one thread per point,
+run on the unoptimised kernel of main before the perf merge (glibc atan2/sin/cos/log, one thread per point,
 one thread in all): a 6 x 5 grid over the paper's vy-w range, T = 20 s, dt = 0.01 s, for each
 DOF and road and the robust 5-DOF method. For every point it also stores how far the
 unoptimised kernel's own exponents move when one initial state component or dt is changed by
