@@ -329,7 +329,11 @@ def converge(*, factor: int = 4, **kwargs: Any) -> tuple[Result, Result, dict[st
 
     Returns (coarse, fine, summary). The coarse result gains arrays ``d_lle`` (fine - coarse,
     exponent unit), ``d_lsum_rel`` (|fine - coarse| / |fine|) and ``converged`` (both within
-    :data:`CONVERGE_LLE_TOL` / :data:`CONVERGE_SUM_TOL`); its meta gains ``convergence``.
+    :data:`CONVERGE_LLE_TOL` / :data:`CONVERGE_SUM_TOL`), ``d_lle_slope`` (change of the
+    asymptotic estimate of lambda_1); its meta gains ``convergence``. Points whose car passed
+    through vx = 0 cross the model's discontinuity there (sgn(vx) in eq. 7): their finite-time
+    lambda_1 carries an intercept ln(c)/T that depends on how the crossing is sampled, while the
+    asymptotic slope converges; ``share_converged_or_asymptotic`` counts those via the slope.
     """
     coarse = compute(**kwargs)
     fine_kw = dict(kwargs)
@@ -342,9 +346,13 @@ def converge(*, factor: int = 4, **kwargs: Any) -> tuple[Result, Result, dict[st
         d_sum = np.abs(fine["lsum"] - coarse["lsum"]) / np.abs(fine["lsum"])
         conv = (np.abs(d_lle) <= CONVERGE_LLE_TOL) & (d_sum <= CONVERGE_SUM_TOL)
     ok = (coarse["status"] == 0) & (fine["status"] == 0)
+    d_slope = fine["lle_slope"] - coarse["lle_slope"]
+    with np.errstate(invalid="ignore"):
+        slope_ok = np.abs(d_slope) <= CONVERGE_LLE_TOL
     coarse.arrays.update(
-        d_lle=d_lle, d_lsum_rel=d_sum, converged=conv & ok, lle_fine=fine["lle"], lsum_fine=fine["lsum"]
-    )
+        d_lle=d_lle, d_lsum_rel=d_sum, converged=conv & ok, lle_fine=fine["lle"], lsum_fine=fine["lsum"],
+        d_lle_slope=d_slope,
+    )  # fmt: skip
     rest = coarse["came_to_rest"]
     n = int(ok.size)
 
@@ -367,6 +375,9 @@ def converge(*, factor: int = 4, **kwargs: Any) -> tuple[Result, Result, dict[st
         "share_converged": share(conv & ok),
         "max_abs_d_lle": float(np.nanmax(np.abs(d_lle))) if n else float("nan"),
         "max_d_lsum_rel": float(np.nanmax(d_sum)) if n else float("nan"),
+        "share_slope_within": share(slope_ok),
+        "max_abs_d_lle_slope": float(np.nanmax(np.abs(d_slope))) if n else float("nan"),
+        "share_converged_or_asymptotic": share(ok & (conv | (slope_ok & (d_sum <= CONVERGE_SUM_TOL)))),
         "share_came_to_rest": share(rest),
         "share_converged_excluding_rest": float((conv & ok & ~rest).sum() / max(int((~rest).sum()), 1)),
         "wall_s": {"coarse": coarse.meta["timings"]["wall_s"], "fine": fine.meta["timings"]["wall_s"]},
