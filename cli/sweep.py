@@ -8,7 +8,30 @@ from pathlib import Path
 
 import typer
 
-from .app import EXIT_INTERRUPTED, app, fail, log
+from .app import (
+    EXIT_INTERRUPTED,
+    app,
+    check_arch,
+    fail,
+    init_backend,
+    log,
+    opt_arch,
+    opt_dt,
+    opt_initial_frame,
+    opt_log_base,
+    opt_method,
+    opt_nvy,
+    opt_nw,
+    opt_params,
+    opt_quiet,
+    opt_renorm,
+    opt_set,
+    opt_t_end,
+    opt_threads,
+    opt_v_eps,
+    opt_vy_range,
+    opt_w_range,
+)
 
 _LIST = "START:STOP:COUNT or a comma list"
 
@@ -20,53 +43,56 @@ def sweep(
     road: str = typer.Option("high", "--road", help="Road preset(s), comma list: high (mu = 1.0), low (mu = 0.3)."),
     dof: str = typer.Option("3", "--dof", help="Model(s), comma list of 2, 3, 5 (one kernel per DOF)."),
     vehicle: str = typer.Option("sedan", "--vehicle", help="Vehicle preset(s) or .toml file(s), comma list."),
-    set_: list[str] = typer.Option([], "--set", help="Override one vehicle parameter, NAME=VALUE (repeatable)."),
-    vy_range: str = typer.Option("-10:10", "--vy-range", help="Grid: initial lateral speeds LOW:HIGH [m/s]."),
-    w_range: str = typer.Option("-1:1", "--w-range", help="Grid: initial yaw rates LOW:HIGH [rad/s]."),
-    nvy: int = typer.Option(81, "--nvy", help="Grid: vy points per case (>= 2)."),
-    nw: int = typer.Option(51, "--nw", help="Grid: yaw-rate points per case (>= 2)."),
-    t_end: float = typer.Option(100.0, "--t-end", help="Horizon T of every case [s]."),
-    dt: float = typer.Option(0.01, "--dt", help="Output / RK4 step [s]."),
-    renorm: int = typer.Option(1, "--renorm", help="Gram-Schmidt every N steps (rk4 method)."),
-    method: str = typer.Option("rk4", "--method", help="Integrator: rk4 or rk4-rho (as in `vlyap run`)."),
-    v_eps: float = typer.Option(0.0, "--v-eps", help="Low-speed floor of the slip denominators [m/s]."),
-    log_base: str = typer.Option("e", "--log-base", help="Exponents in 1/s (e) or bit/s (2)."),
+    params_file: Path | None = opt_params(),
+    set_: list[str] = opt_set(),
+    vy_range: str = opt_vy_range(),
+    w_range: str = opt_w_range(),
+    nvy: int = opt_nvy(),
+    nw: int = opt_nw(),
+    t_end: float = opt_t_end(),
+    dt: float = opt_dt(),
+    renorm: int = opt_renorm(),
+    method: str = opt_method(),
+    v_eps: float = opt_v_eps(),
+    log_base: str = opt_log_base(),
+    initial_frame: str = opt_initial_frame(),
     out: Path = typer.Option(Path("vlyap-sweep"), "--out", help="Output directory (created; rerun to resume)."),
-    arch: str = typer.Option("cpu", "--arch", help="Taichi backend: cpu, cuda, vulkan or auto."),
-    threads: int | None = typer.Option(None, "--threads", help="CPU threads (default: all cores)."),
+    arch: str = opt_arch(),
+    threads: int | None = opt_threads(),
     chunk_cases: int | None = typer.Option(
-        None, "--chunk-cases", help="Cases per kernel launch [default: from the memory and the backend]."
+        None, "--chunk-cases", help="Cases per kernel launch. [default: from the memory and the backend]"
     ),
     scheduler: str | None = typer.Option(
         None, "--scheduler", help="Dask scheduler ADDRESS (tcp://host:8786): run chunks there (needs [cluster])."
     ),
     netcdf: bool = typer.Option(False, "--netcdf", help="Also write DIR/sweep.nc through xarray (needs [xarray])."),
     figures: bool = typer.Option(True, "--figures/--no-figures", help="Write the figures into DIR/figures."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+    quiet: bool = opt_quiet(),
 ) -> None:
     """Sweep the cartesian product of the given values, each case a full vy-w grid, all cases of
     one DOF in one kernel launch; print per-case stability metrics and write DIR/sweep.npz."""
-    from vlyap_taichi import backend
     from vlyap_taichi import sweep as sw
     from vlyap_taichi.grid import Grid, parse_range
     from vlyap_taichi.params import parse_set_options
 
-    if arch not in backend.ARCHS:
-        fail(f"unknown --arch '{arch}'; choose one of: {', '.join(backend.ARCHS)}")
+    check_arch(arch, threads)
     if chunk_cases is not None and chunk_cases < 1:
         fail(f"--chunk-cases must be >= 1, got {chunk_cases}")
-    if threads is not None and threads < 1:
-        fail(f"--threads must be >= 1, got {threads}")
+    if params_file is not None and not params_file.is_file():
+        fail(f"parameter file not found: {params_file}")
     grid = Grid(parse_range(vy_range, "vy-range"), parse_range(w_range, "w-range"), nvy, nw)
     spec = sw.make_spec(
-        dof=dof, road=road, vehicle=vehicle, vx0=vx0, delta=delta, grid=grid, t_end=t_end, dt=dt,
-        renorm=renorm, method=method, log_base=log_base, v_eps=v_eps, overrides=parse_set_options(set_),
+        dof=dof, road=road, vehicle=str(params_file) if params_file is not None else vehicle, vx0=vx0, delta=delta,
+        grid=grid, t_end=t_end, dt=dt, renorm=renorm, method=method, log_base=log_base,
+        initial_frame=initial_frame, v_eps=v_eps, overrides=parse_set_options(set_),
     )  # fmt: skip
     if netcdf:
         _require("xarray", "--netcdf")
     if scheduler is not None:
         _require("distributed", "--scheduler")
     target = sw.SweepDir.open(out, spec)  # refuses a mismatched or unwritable DIR before any work
+    if scheduler is None:
+        init_backend(arch, threads, "sweep")
 
     t0 = time.perf_counter()
     try:
@@ -90,13 +116,11 @@ def sweep(
         from vlyap_taichi import sweep_plots
 
         written += [str(p) for p in sweep_plots.write_figures(ds, out / "figures")]
-    arch_used = ", ".join(ds.meta["arch"])
     log(
         f"vlyap sweep: {len(spec.cases)} cases ({len(res.computed)} computed, {len(res.reused)} reused), "
-        f"kernel {res.kernel_s:.2f} s, wall {time.perf_counter() - t0:.2f} s [{arch_used}] -> {', '.join(written)}"
+        f"kernel {res.kernel_s:.2f} s, wall {time.perf_counter() - t0:.2f} s [{', '.join(ds.meta['arch'])}] "
+        f"-> {', '.join(written)}"
     )
-    if scheduler is None and backend.current()["arch"] != arch and arch != "auto" and res.computed:
-        log(f"vlyap sweep: warning: asked for --arch {arch}, Taichi ran on {backend.current()['arch']}")
 
 
 def _require(module: str, what: str) -> None:

@@ -18,6 +18,7 @@ import numpy as np
 
 from . import backend
 from ._version import __version__
+from .finite_time import asymptotic_fit, diagnostic_times, neutral
 from .grid import PAPER_GRID, Grid, GridError, full_states, read_points
 from .integrators import INTEGRATORS, Integrator
 from .lyapunov import STATUS_TEXT, LyapunovRun, Snapshot, initial_frame, lyapunov_spectrum, steps_for
@@ -27,9 +28,13 @@ from .params import PARAM_NAMES, ModelParams, ParameterError, Road, Vehicle, app
 from .regions import OUTCOME_TEXT, outcome, region_metrics
 from .result import Result
 
+#: Defaults. method "rk4-rho" and v_eps = 0.5 m/s resolve the stiff wheel-spin and low-speed
+#: modes (issue 6); the paper's procedure is method="rk4", dt=0.01, v_eps=0.
+DEFAULT_METHOD = "rk4-rho"
+DEFAULT_V_EPS = 0.5
 DEFAULTS: dict[str, Any] = dict(
-    dof=3, road="high", vehicle="sedan", vx0=30.0, delta=0.0, v_eps=0.0,
-    t_end=100.0, dt=0.01, renorm=1, method="rk4", log_base="e", initial_frame="identity",
+    dof=3, road="high", vehicle="sedan", vx0=30.0, delta=0.0, v_eps=DEFAULT_V_EPS,
+    t_end=100.0, dt=0.01, renorm=1, method=DEFAULT_METHOD, log_base="e", initial_frame="identity",
 )  # fmt: skip
 
 RUN_LEVEL_SETTABLE = ("mu", "delta", "vx", "v_eps")
@@ -74,7 +79,7 @@ def model_params(
     overrides: Mapping[str, float] | None = None,
     delta: float = 0.0,
     vx: float = 30.0,
-    v_eps: float = 0.0,
+    v_eps: float = DEFAULT_V_EPS,
 ) -> ModelParams:
     """Validated :class:`ModelParams` from a preset/file, a road and ``--set`` style overrides.
 
@@ -161,9 +166,17 @@ def point_arrays(
     final_state: np.ndarray,
     diag: Mapping[str, np.ndarray],
     pvec: np.ndarray,
+    *,
+    snaps: Mapping[float, Snapshot],
+    diag_times: Sequence[float],
+    v_eps: float,
+    log_base: float,
 ) -> dict[str, np.ndarray]:
-    """The per-point arrays of one parameter case, flat (N, ...), in the result file's order:
-    spectrum, lle, lsum, status, trace_mean, x0, final_state, diagnostics, outcome."""
+    """The per-point arrays of one parameter case, flat (N, ...): spectrum, lle, lsum, status,
+    trace_mean, x0, final_state, the kernel's diagnostics, the finite-time diagnostic
+    (``lle_slope``, ``lle_intercept``, ``neutral`` from the snapshots at ``diag_times`` and the
+    end), ``came_to_rest`` and ``outcome``. ``snaps`` maps times to snapshots of these N points,
+    the final one (at t_end) included."""
     arrays: dict[str, np.ndarray] = {
         "spectrum": final.spectrum,
         "lle": final.spectrum[:, 0],
@@ -174,6 +187,20 @@ def point_arrays(
         "final_state": final_state,
         **diag,
     }
+    fit_ts = sorted(t for t in snaps if t >= diag_times[0]) if diag_times else []
+    if len(fit_ts) >= 2:
+        slope, intercept = asymptotic_fit(np.array(fit_ts), np.stack([snaps[t].spectrum[:, 0] for t in fit_ts]))
+    else:
+        slope = intercept = np.full(x0.shape[0], np.nan)
+    arrays["lle_slope"] = slope
+    arrays["lle_intercept"] = intercept * math.log(log_base)
+    arrays["neutral"] = neutral(slope * math.log(log_base))
+    # cars that came (almost) to rest sat on the v_eps floor, where the model has kinks; their
+    # finite-time lambda_1 is ill-conditioned (see README "Choosing the method")
+    n_pts = x0.shape[0]
+    arrays["came_to_rest"] = (
+        (diag["min_abs_vx"] < max(v_eps, 1e-9)) if model.speed_index >= 0 else np.zeros(n_pts, bool)
+    )
     f_final = evaluate(model, final_state, pvec)[0] if dof == 2 else None
     arrays["outcome"] = outcome(dof, final_state, final.status, diag["vx_sign_changes"], f_final)
     return arrays
@@ -187,13 +214,13 @@ def compute(
     overrides: Mapping[str, float] | None = None,
     vx0: float = 30.0,
     delta: float = 0.0,
-    v_eps: float = 0.0,
+    v_eps: float = DEFAULT_V_EPS,
     grid: Grid | None = None,
     points: np.ndarray | str | Path | None = None,
     t_end: float = 100.0,
     dt: float = 0.01,
     renorm: int = 1,
-    method: str | Integrator = "rk4",
+    method: str | Integrator = DEFAULT_METHOD,
     log_base: str | float = "e",
     initial_frame_kind: str = "identity",
     snapshot_times: Sequence[float] = (),
@@ -256,20 +283,22 @@ def compute(
     t_start = time.perf_counter()
     compile_s = warm_up(model, integ, pvec)
     frame = initial_frame(model.n, x0.shape[0], kind, seed)
+    diag_ts = diagnostic_times(t_end, dt)
     run, final, snaps = lyapunov_spectrum(
         model, x0, pvec, t_end=t_end, dt=dt, renorm=renorm, integrator=integ, frame=frame,
-        log_base=base, snapshot_times=[t for t in snapshot_times if t < t_end],
+        log_base=base, snapshot_times=sorted({*(t for t in snapshot_times if t < t_end), *diag_ts}),
         chunk_steps=chunk_steps, progress=progress,
     )  # fmt: skip
     wall = time.perf_counter() - t_start
-    snap_ts = sorted(snaps) + ([t_end] if t_end in snapshot_times else [])
     snaps[t_end] = final
+    snap_ts = sorted(snaps)
 
     n = model.n
-    arrays = {
-        k: v.reshape(*lead, *v.shape[1:])
-        for k, v in point_arrays(model, int(dof), x0, final, run.state(), run.diagnostics(), pvec[0]).items()
-    }
+    flat = point_arrays(
+        model, int(dof), x0, final, run.state(), run.diagnostics(), pvec[0],
+        snaps=snaps, diag_times=diag_ts, v_eps=mp.v_eps, log_base=base,
+    )  # fmt: skip
+    arrays = {k: v.reshape(*lead, *v.shape[1:]) for k, v in flat.items()}
     if snap_ts:
         arrays["snapshot_t"] = np.array(snap_ts)
         arrays["snapshot_spectrum"] = np.stack([snaps[t].spectrum.reshape(*lead, n) for t in snap_ts])
@@ -315,3 +344,91 @@ def compute(
         "outcome_codes": {str(k): v for k, v in OUTCOME_TEXT.items()},
     }
     return Result(arrays, meta)
+
+
+#: convergence criteria of `converge` (issue 6): |dLLE| [exponent unit] and |dsum| / |sum|
+CONVERGE_LLE_TOL = 1e-3
+CONVERGE_SUM_TOL = 1e-3
+
+
+def refined_settings(dt: float, method: str | Integrator, renorm: int, factor: int = 4) -> dict[str, Any]:
+    """The ``factor``-times finer setting: dt / factor (and, for rk4-rho, zmax / factor); the
+    Gram-Schmidt interval is kept the same in time."""
+    integ = get_integrator(method)
+    finer = integ.refined(factor) if integ.adaptive else integ
+    return {"dt": dt / factor, "method": finer, "renorm": renorm * factor}
+
+
+def converge(*, factor: int = 4, **kwargs: Any) -> tuple[Result, Result, dict[str, Any]]:
+    """Run one case at the given setting and at a ``factor``-times finer one; compare per point.
+
+    Returns (coarse, fine, summary). The coarse result gains arrays ``d_lle`` (fine - coarse,
+    exponent unit), ``d_lsum_rel`` (|fine - coarse| / |fine|) and ``converged`` (both within
+    :data:`CONVERGE_LLE_TOL` / :data:`CONVERGE_SUM_TOL`), ``d_lle_slope`` (change of the
+    asymptotic estimate of lambda_1); its meta gains ``convergence``. Points whose car passed
+    through vx = 0 cross the model's discontinuity there (sgn(vx) in eq. 7): their finite-time
+    lambda_1 carries an intercept ln(c)/T that depends on how the crossing is sampled, while the
+    asymptotic slope converges; ``share_converged_or_asymptotic`` counts those via the slope.
+    """
+    coarse = compute(**kwargs)
+    fine_kw = dict(kwargs)
+    fine_kw.update(
+        refined_settings(kwargs.get("dt", 0.01), kwargs.get("method", DEFAULT_METHOD), kwargs.get("renorm", 1), factor)
+    )
+    fine = compute(**fine_kw)
+    d_lle = fine["lle"] - coarse["lle"]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        d_sum = np.abs(fine["lsum"] - coarse["lsum"]) / np.abs(fine["lsum"])
+        conv = (np.abs(d_lle) <= CONVERGE_LLE_TOL) & (d_sum <= CONVERGE_SUM_TOL)
+    ok = (coarse["status"] == 0) & (fine["status"] == 0)
+    d_slope = fine["lle_slope"] - coarse["lle_slope"]
+    with np.errstate(invalid="ignore"):
+        slope_ok = np.abs(d_slope) <= CONVERGE_LLE_TOL
+    coarse.arrays.update(
+        d_lle=d_lle, d_lsum_rel=d_sum, converged=conv & ok, lle_fine=fine["lle"], lsum_fine=fine["lsum"],
+        d_lle_slope=d_slope,
+    )  # fmt: skip
+    rest = coarse["came_to_rest"]
+    n = int(ok.size)
+
+    def share(mask: np.ndarray) -> float:
+        return float(mask.sum() / n) if n else float("nan")
+
+    summary = {
+        "factor": factor,
+        "fine_setting": {
+            "dt": fine_kw["dt"],
+            "method": get_integrator(fine_kw["method"]).as_dict(),
+            "renorm": fine_kw["renorm"],
+        },
+        "n_points": n,
+        "n_failed": int((~ok).sum()),
+        "lle_tol": CONVERGE_LLE_TOL,
+        "sum_tol_rel": CONVERGE_SUM_TOL,
+        "share_lle_within": share(np.abs(d_lle) <= CONVERGE_LLE_TOL),
+        "share_sum_within": share(d_sum <= CONVERGE_SUM_TOL),
+        "share_converged": share(conv & ok),
+        "max_abs_d_lle": float(np.nanmax(np.abs(d_lle))) if n else float("nan"),
+        "max_d_lsum_rel": float(np.nanmax(d_sum)) if n else float("nan"),
+        "share_slope_within": share(slope_ok),
+        "max_abs_d_lle_slope": float(np.nanmax(np.abs(d_slope))) if n else float("nan"),
+        "share_converged_or_asymptotic": share(ok & (conv | (slope_ok & (d_sum <= CONVERGE_SUM_TOL)))),
+        "share_came_to_rest": share(rest),
+        "share_converged_excluding_rest": float((conv & ok & ~rest).sum() / max(int((~rest).sum()), 1)),
+        "wall_s": {"coarse": coarse.meta["timings"]["wall_s"], "fine": fine.meta["timings"]["wall_s"]},
+    }
+    coarse.meta["convergence"] = summary
+    return coarse, fine, summary
+
+
+def check_sample(result: Result, *, sample: int = 64, seed: int = 0, **kwargs: Any) -> dict[str, Any]:
+    """``vlyap run --check``: rerun up to ``sample`` of the result's points (seeded choice) at the
+    setting and the 4x finer one; the summary goes into ``result.meta['check']``."""
+    x0 = result["x0"].reshape(-1, result["x0"].shape[-1])
+    rng = np.random.default_rng(seed)
+    idx = np.sort(rng.choice(len(x0), size=min(sample, len(x0)), replace=False))
+    kwargs = {k: v for k, v in kwargs.items() if k not in ("grid", "points", "progress")}
+    _, _, summary = converge(points=x0[idx], **kwargs)
+    summary["sample_indices"] = idx.tolist()
+    result.meta["check"] = summary
+    return summary

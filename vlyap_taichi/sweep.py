@@ -43,6 +43,8 @@ import numpy as np
 from . import backend
 from ._version import __version__
 from .api import (
+    DEFAULT_METHOD,
+    DEFAULT_V_EPS,
     InputError,
     check_vx0,
     exponent_unit,
@@ -56,6 +58,7 @@ from .api import (
     validate_times,
     warm_up,
 )
+from .finite_time import diagnostic_times
 from .grid import PAPER_GRID, Grid, full_states
 from .lyapunov import STATUS_TEXT, Snapshot, initial_frame, lyapunov_spectrum
 from .params import ModelParams, Road, Vehicle, load_road, load_vehicle
@@ -225,10 +228,10 @@ class SweepSpec:
     t_end: float = 100.0
     dt: float = 0.01
     renorm: int = 1
-    method: str = "rk4"
+    method: str = DEFAULT_METHOD
     log_base: str = "e"
     initial_frame: str = "identity"
-    v_eps: float = 0.0
+    v_eps: float = DEFAULT_V_EPS
     overrides: tuple[tuple[str, float], ...] = ()
     cases: tuple[Case, ...] = field(init=False, repr=False, compare=False)
 
@@ -308,10 +311,10 @@ def make_spec(
     t_end: float = 100.0,
     dt: float = 0.01,
     renorm: int = 1,
-    method: str = "rk4",
+    method: str = DEFAULT_METHOD,
     log_base: str | float = "e",
     initial_frame: str = "identity",
-    v_eps: float = 0.0,
+    v_eps: float = DEFAULT_V_EPS,
     overrides: dict[str, float] | None = None,
 ) -> SweepSpec:
     """Validate every setting and every case (refusing with a one-line :class:`SweepError` or
@@ -452,11 +455,13 @@ def compute_cases(
     case_of_point = np.repeat(np.arange(len(cases), dtype=np.int32), npts)
     t0 = time.perf_counter()
     compile_s = warm_up(model, integ, params[:1])
-    run, final, _ = lyapunov_spectrum(
+    diag_ts = diagnostic_times(spec.t_end, spec.dt)
+    run, final, snaps = lyapunov_spectrum(
         model, x0, params, t_end=spec.t_end, dt=spec.dt, renorm=spec.renorm, integrator=integ,
         case=case_of_point, frame=initial_frame(model.n, x0.shape[0], kind, seed), log_base=spec.base,
-        chunk_steps=chunk_steps, progress=progress,
+        snapshot_times=diag_ts, chunk_steps=chunk_steps, progress=progress,
     )  # fmt: skip
+    snaps[spec.t_end] = final
     state = run.state()
     diag = run.diagnostics()
     wall = time.perf_counter() - t0
@@ -473,8 +478,11 @@ def compute_cases(
     out = []
     for k, c in enumerate(cases):
         sl = slice(k * npts, (k + 1) * npts)
-        snap = Snapshot(final.t, final.spectrum[sl], final.trace_mean[sl], final.status[sl])
-        flat = point_arrays(model, dof, x0[sl], snap, state[sl], {n: v[sl] for n, v in diag.items()}, params[k])
+        mine = {t: Snapshot(sn.t, sn.spectrum[sl], sn.trace_mean[sl], sn.status[sl]) for t, sn in snaps.items()}
+        flat = point_arrays(
+            model, dof, x0[sl], mine[spec.t_end], state[sl], {n: v[sl] for n, v in diag.items()}, params[k],
+            snaps=mine, diag_times=diag_ts, v_eps=mps[k].v_eps, log_base=spec.base,
+        )  # fmt: skip
         arrays = {n: v.reshape(*spec.grid.shape, *v.shape[1:]) for n, v in flat.items()}
         out.append(CaseOutput(c.index, arrays, info))
     return out
