@@ -82,7 +82,8 @@ def test_one_launch_equals_separate_runs_bit_for_bit(tmp_path):
     assert np.array_equal(ds["delta"], [0.0, 0.02]) and np.array_equal(ds["vx0"], [20.0, 30.0])
     for c in spec.cases:
         one = compute(dof=3, road="high", vx0=c.vx0, delta=c.delta, grid=TINY, t_end=0.5)
-        for key in ("spectrum", "lle", "lsum", "status", "trace_mean", "x0", "final_state", "outcome", "rk4_steps"):
+        keys = ("spectrum", "lle", "lsum", "status", "trace_mean", "x0", "final_state", "outcome", "rk4_steps")
+        for key in (*keys, "lle_slope", "lle_intercept", "neutral", "came_to_rest"):
             assert np.array_equal(ds[key][c.pos], one[key], equal_nan=True), (c, key)
         for k in ("stable_area", "stable_fraction", "n_stable"):
             assert ds[k][c.pos] == one.meta["regions"][k]
