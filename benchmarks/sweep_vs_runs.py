@@ -61,7 +61,7 @@ def main() -> None:
     t_runs = c_runs = 0.0
     for k, d in enumerate(parse_values(a.delta, "delta")):
         out = work / f"run-{k}.npz"
-        w, c = timed([vlyap, "run", *common, "--delta", repr(d), "--out", str(out)])
+        w, c = timed([vlyap, "run", *common, "--delta", repr(d), "--no-figure", "--out", str(out)])
         t_runs, c_runs = t_runs + w, c_runs + c
         r = load(out)
         for key in ("spectrum", "lle", "final_state", "outcome"):  # one DOF and vx0: no padding, index 0
