@@ -15,8 +15,11 @@ from vlyap_taichi.elementary import atan, sincos
 BOUND = 2e-15
 
 
+W = 8  # lanes, as in the fixed-step kernel (vlyap_taichi.lanes)
+
+
 @ti.kernel
-def _eval(
+def _eval_scalar(
     x: ti.types.ndarray(dtype=ti.f64, ndim=1),
     a: ti.types.ndarray(dtype=ti.f64, ndim=1),
     s: ti.types.ndarray(dtype=ti.f64, ndim=1),
@@ -27,11 +30,35 @@ def _eval(
         s[i], c[i] = sincos(x[i])
 
 
+@ti.kernel
+def _eval_lanes(
+    x: ti.types.ndarray(dtype=ti.f64, ndim=1),
+    a: ti.types.ndarray(dtype=ti.f64, ndim=1),
+    s: ti.types.ndarray(dtype=ti.f64, ndim=1),
+    c: ti.types.ndarray(dtype=ti.f64, ndim=1),
+):
+    for t in range(x.shape[0] // W):
+        v = ti.Vector([x[t * W + k] for k in ti.static(range(W))], ti.f64)
+        av = atan(v)
+        sv, cv = sincos(v)
+        for k in ti.static(range(W)):
+            a[t * W + k] = av[k]
+            s[t * W + k] = sv[k]
+            c[t * W + k] = cv[k]
+
+
 def evaluate(x):
-    x = np.ascontiguousarray(x, np.float64)
-    a, s, c = np.empty_like(x), np.empty_like(x), np.empty_like(x)
-    _eval(x, a, s, c)
-    return a, s, c
+    """atan, sin, cos of x evaluated as scalars and as lane vectors; both must agree exactly."""
+    n = len(x)
+    x = np.ascontiguousarray(np.concatenate([x, np.zeros(-n % W)]), np.float64)
+    out = []
+    for kernel in (_eval_scalar, _eval_lanes):
+        a, s, c = np.empty_like(x), np.empty_like(x), np.empty_like(x)
+        kernel(x, a, s, c)
+        out.append((a, s, c))
+    for u, v in zip(*out, strict=True):
+        assert np.array_equal(u, v, equal_nan=True)
+    return tuple(u[:n] for u in out[0])
 
 
 def rel_err(got, ref):

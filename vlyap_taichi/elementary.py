@@ -7,7 +7,10 @@ surrounding model code and the sine and cosine of one angle share a single range
 
 Accuracy (proved by ``tests/test_elementary.py`` over dense samples against NumPy/glibc):
 relative error <= 2e-15 (measured: a few 1e-16) for ``atan`` on all doubles and for ``sincos``
-on |x| <= 1e5 rad (the magic formula uses |x| < C pi / 2).
+on |x| <= 1e5 rad (the magic formula uses |x| < C pi / 2), evaluated both on scalars and on
+lane vectors. Taichi marks the scalarised vector arithmetic ``reassoc ninf nsz`` even without
+fast_math, so nothing here relies on an expression surviving unreassociated except where the
+tests prove it does.
 
 References: S. L. Moshier, *Methods and Programs for Mathematical Functions* (1989), Cephes
 ``atan.c`` (range reduction at tan(3 pi / 8) and 0.66, rational approximation P4/Q5); Sun
@@ -39,7 +42,6 @@ _Q0, _Q1, _Q2, _Q3, _Q4 = (
 
 # --- sin/cos (fdlibm) ------------------------------------------------------------------------
 _INV_PIO2 = 6.36619772367581382433e-01  # 2 / pi
-_SHIFT = 6755399441055744.0  # 1.5 * 2^52: (y + _SHIFT) - _SHIFT rounds y to the nearest integer
 _PIO2_1 = 1.57079632673412561417e00  # first 33 bits of pi/2 (k * _PIO2_1 is exact for |k| < 2^20)
 _PIO2_2 = 6.07710050630396597660e-11  # next 33 bits
 _PIO2_2T = 2.02226624879595063154e-21  # pi/2 - (_PIO2_1 + _PIO2_2)
@@ -100,7 +102,7 @@ def _cos_kernel(z: ti.f64) -> ti.f64:
 @ti.func
 def sincos(x: ti.f64):
     """(sin x, cos x) for |x| <= 1e5 rad with one shared reduction by pi/2 (fdlibm, branch-free)."""
-    kf = (x * _INV_PIO2 + _SHIFT) - _SHIFT
+    kf = ti.floor(x * _INV_PIO2 + 0.5)  # nearest multiple of pi/2 (no add-subtract trick: see module doc)
     r = ((x - kf * _PIO2_1) - kf * _PIO2_2) - kf * _PIO2_2T
     z = r * r
     s = _sin_kernel(r, z)

@@ -21,6 +21,7 @@ import numpy as np
 import taichi as ti
 
 from .integrators import RK4, Integrator, make_rk4_step
+from .lanes import build_advance_lanes, lanes_for
 from .models.base import Model
 
 STATUS_OK = 0
@@ -189,10 +190,14 @@ def _build_advance(model: Model, adaptive: bool) -> Any:
 
 
 def advance_kernel(model: Model, integrator: Integrator) -> Any:
-    """The compiled (cached) chunk kernel for a model and a method."""
+    """The compiled (cached) chunk kernel for a model and a method (fixed-step RK4 of a model
+    with a lane form: several points per thread, :mod:`vlyap_taichi.lanes`)."""
     key = (id(model), model.name, integrator.adaptive)
     if key not in _KERNELS:
-        _KERNELS[key] = _build_advance(model, integrator.adaptive)
+        if not integrator.adaptive and model.rhs_jac_lanes is not None:
+            _KERNELS[key] = build_advance_lanes(model, lanes_for(model.n))
+        else:
+            _KERNELS[key] = _build_advance(model, integrator.adaptive)
     return _KERNELS[key]
 
 

@@ -1,52 +1,85 @@
-"""Shared pieces of the single-track vehicle models: parameter access and axle forces."""
+"""Shared pieces of the single-track vehicle models: parameter access, axle forces, lane helpers.
+
+Lane form (see ``vlyap_taichi.lanes``): a model's ``*_lanes`` function takes the states of W
+points as a ``ti.Matrix`` (n, W) (row a = state component a of every lane) and their parameters
+as (N_PARAMS, W), and returns f as (n, W) and J as (n*n, W) (row a*n + b = dJ_ab of every lane).
+``scalar_rhs_jac`` turns it into the one-point ``(x, p) -> (f, J)`` function of the
+:class:`~vlyap_taichi.models.base.Model` contract, so both paths run the same arithmetic.
+"""
 
 import taichi as ti
 
 from ..params import PARAM_INDEX as I
 from ..params import PARAM_NAMES
-from ..tyres import combined_weight, magic_formula, slip_ratio
+from ..tyres import combined_weight, magic_formula, rows_scaled, slip_ratio
 
 N_PARAMS = len(PARAM_NAMES)
-vec5 = ti.types.vector(5, ti.f64)
 
 
 @ti.func
-def lateral_force(alpha: ti.f64, p: ti.template(), front: ti.template()):
+def rows_div(G, c):
+    """The block G (k, W) with every row divided lane-wise by c (W)."""
+    return ti.Matrix.rows([G[r, :] / c for r in ti.static(range(G.n))])
+
+
+#: parameter indices (B, C, D, E) of the magic formula per direction and axle (front = True)
+_LAT = {front: tuple(I[k + ("f" if front else "r") + "y"] for k in "BCDE") for front in (True, False)}
+_LON = {front: tuple(I[k + ("f" if front else "r") + "x"] for k in "BCDE") for front in (True, False)}
+
+
+@ti.func
+def lateral_force(alpha, p: ti.template(), front: ti.template()):
     """Steady-state axle lateral force F_s0 [N] and dF/dalpha [N/rad] (eq. 4, lateral coefficients)."""
-    F, dF = 0.0, 0.0
-    if ti.static(front):
-        F, dF = magic_formula(alpha, p[I["Bfy"]], p[I["Cfy"]], p[I["Dfy"]], p[I["Efy"]])
-    else:
-        F, dF = magic_formula(alpha, p[I["Bry"]], p[I["Cry"]], p[I["Dry"]], p[I["Ery"]])
-    return F, dF
+    k = ti.static(_LAT[front])
+    return magic_formula(alpha, p[k[0], :], p[k[1], :], p[k[2], :], p[k[3], :])
 
 
 @ti.func
-def longitudinal_force(kappa: ti.f64, p: ti.template(), front: ti.template()):
+def longitudinal_force(kappa, p: ti.template(), front: ti.template()):
     """Steady-state axle longitudinal force F_l0 [N] and dF/dkappa [N] (eq. 4, longitudinal)."""
-    F, dF = 0.0, 0.0
-    if ti.static(front):
-        F, dF = magic_formula(kappa, p[I["Bfx"]], p[I["Cfx"]], p[I["Dfx"]], p[I["Efx"]])
-    else:
-        F, dF = magic_formula(kappa, p[I["Brx"]], p[I["Crx"]], p[I["Drx"]], p[I["Erx"]])
-    return F, dF
+    k = ti.static(_LON[front])
+    return magic_formula(kappa, p[k[0], :], p[k[1], :], p[k[2], :], p[k[3], :])
 
 
 @ti.func
-def combined_axle_forces(
-    alpha: ti.f64, dalpha: vec5, kappa: ti.f64, dkappa: vec5, p: ti.template(), front: ti.template()
-):
+def combined_axle_forces(alpha, dalpha, kappa, dkappa, p: ti.template(), front: ti.template()):
     """(F_l [N], grad F_l, F_s [N], grad F_s) of one axle under combined slip (eqs. 4 and 8);
-    gradients w.r.t. the 5-DOF state [vy, w, vx, wf, wr]."""
+    gradients (5, W) w.r.t. the 5-DOF state [vy, w, vx, wf, wr]."""
     Fs0, dFs0 = lateral_force(alpha, p, front)
     Fl0, dFl0 = longitudinal_force(kappa, p, front)
-    Gx, dGx_da, dGx_dk = combined_weight(alpha, kappa, p[I["rx1"]], p[I["rx2"]])
-    Gy, dGy_dk, dGy_da = combined_weight(kappa, alpha, p[I["ry1"]], p[I["ry2"]])
+    Gx, dGx_da, dGx_dk = combined_weight(alpha, kappa, p[I["rx1"], :], p[I["rx2"], :])
+    Gy, dGy_dk, dGy_da = combined_weight(kappa, alpha, p[I["ry1"], :], p[I["ry2"], :])
     Fl = Fl0 * Gx
     Fs = Fs0 * Gy
-    dFl = (dFl0 * Gx + Fl0 * dGx_dk) * dkappa + (Fl0 * dGx_da) * dalpha
-    dFs = (dFs0 * Gy + Fs0 * dGy_da) * dalpha + (Fs0 * dGy_dk) * dkappa
+    dFl = rows_scaled(dFl0 * Gx + Fl0 * dGx_dk, dkappa) + rows_scaled(Fl0 * dGx_da, dalpha)
+    dFs = rows_scaled(dFs0 * Gy + Fs0 * dGy_da, dalpha) + rows_scaled(Fs0 * dGy_dk, dkappa)
     return Fl, dFl, Fs, dFs
 
 
-__all__ = ["N_PARAMS", "I", "lateral_force", "longitudinal_force", "combined_axle_forces", "slip_ratio"]
+def scalar_rhs_jac(lanes_fn, n):
+    """The one-point ``ti.func`` (x: vec(n), p: vec(N_PARAMS)) -> (f: vec(n), J: mat(n, n)) of a lane function."""
+
+    @ti.func
+    def rhs_jac(x: ti.template(), p: ti.template()):
+        """f and the exact J of one point: the lane function with W = 1."""
+        X = ti.Matrix([[x[a]] for a in ti.static(range(n))], ti.f64)
+        Pm = ti.Matrix([[p[k]] for k in ti.static(range(N_PARAMS))], ti.f64)
+        F, JJ = lanes_fn(X, Pm)
+        f = ti.Vector([F[a, 0] for a in ti.static(range(n))], ti.f64)
+        J = ti.Matrix([[JJ[a * n + b, 0] for b in ti.static(range(n))] for a in ti.static(range(n))], ti.f64)
+        return f, J
+
+    return rhs_jac
+
+
+__all__ = [
+    "N_PARAMS",
+    "I",
+    "lateral_force",
+    "longitudinal_force",
+    "combined_axle_forces",
+    "slip_ratio",
+    "rows_div",
+    "rows_scaled",
+    "scalar_rhs_jac",
+]

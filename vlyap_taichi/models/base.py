@@ -13,6 +13,9 @@ class Model:
     computing the right-hand side and its exact Jacobian together (they share every
     transcendental). ``speed_index`` is the state index of the longitudinal speed vx (-1 when vx
     is not a state); the kernel tracks min |vx| and sign changes of that component.
+    ``rhs_jac_lanes`` (optional) is the same right-hand side for W points at once, in the lane
+    layout of :mod:`vlyap_taichi.lanes` (states (n, W), parameters (n_params, W) -> f (n, W),
+    J (n*n, W)); with it the fixed-step kernel advances W points per thread in SIMD lanes.
     """
 
     name: str
@@ -22,6 +25,7 @@ class Model:
     state_units: tuple[str, ...]
     rhs_jac: Callable[..., Any] = field(repr=False)
     speed_index: int = -1
+    rhs_jac_lanes: Callable[..., Any] | None = field(default=None, repr=False)
     description: str = ""
     reference: str = ""
 

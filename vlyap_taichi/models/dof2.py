@@ -3,31 +3,35 @@
 import taichi as ti
 
 from ..tyres import slip_angles
-from ._vehicle import N_PARAMS, I, lateral_force
+from ._vehicle import N_PARAMS, I, lateral_force, scalar_rhs_jac
 from .base import Model
-
-vec2 = ti.types.vector(2, ti.f64)
 
 
 @ti.func
-def rhs_2dof(x: ti.template(), p: ti.template()):
-    """f = [dvy/dt m/s^2, dw/dt rad/s^2] of eq. (1) and its exact Jacobian (2x2)."""
-    vy, w = x[0], x[1]
-    vx = p[I["vx_fixed"]]
-    m, Iz, lf, lr, cd = p[I["m"]], p[I["Iz"]], p[I["lf"]], p[I["lr"]], p[I["cos_d"]]
-    af, ar, daf, dar = slip_angles(vy, w, vx, lf, lr, p[I["delta"]], cd, p[I["sin_d"]], p[I["v_eps"]])
+def rhs_2dof_lanes(X: ti.template(), p: ti.template()):
+    """f = [dvy/dt m/s^2, dw/dt rad/s^2] of eq. (1) and its exact Jacobian, for W lanes: X (2, W) -> (2, W), (4, W)."""
+    vy, w = X[0, :], X[1, :]
+    vx = p[I["vx_fixed"], :]
+    m, Iz, lf, lr, cd = p[I["m"], :], p[I["Iz"], :], p[I["lf"], :], p[I["lr"], :], p[I["cos_d"], :]
+    inv_m, inv_Iz = 1.0 / m, 1.0 / Iz  # loop-invariant: hoisted, no division per stage
+    af, ar, daf, dar = slip_angles(vy, w, vx, lf, lr, p[I["delta"], :], cd, p[I["sin_d"], :], p[I["v_eps"], :])
     Fsf, kf = lateral_force(af, p, True)
     Fsr, kr = lateral_force(ar, p, False)
-    f = vec2(-vx * w + (Fsf * cd + Fsr) / m, (Fsf * cd * lf - Fsr * lr) / Iz)
-    J = ti.Matrix.zero(ti.f64, 2, 2)
-    for j in ti.static(range(2)):
-        dFf = kf * daf[j]
-        dFr = kr * dar[j]
-        J[0, j] = (dFf * cd + dFr) / m
-        J[1, j] = (dFf * cd * lf - dFr * lr) / Iz
-    J[0, 1] -= vx
-    return f, J
+    F = ti.Matrix.rows([-vx * w + (Fsf * cd + Fsr) * inv_m, (Fsf * cd * lf - Fsr * lr) * inv_Iz])
+    dFf0, dFf1 = kf * daf[0, :], kf * daf[1, :]
+    dFr0, dFr1 = kr * dar[0, :], kr * dar[1, :]
+    JJ = ti.Matrix.rows(
+        [
+            (dFf0 * cd + dFr0) * inv_m,
+            (dFf1 * cd + dFr1) * inv_m - vx,
+            (dFf0 * cd * lf - dFr0 * lr) * inv_Iz,
+            (dFf1 * cd * lf - dFr1 * lr) * inv_Iz,
+        ]
+    )
+    return F, JJ
 
+
+rhs_2dof = scalar_rhs_jac(rhs_2dof_lanes, 2)
 
 MODEL = Model(
     name="2dof",
@@ -36,6 +40,7 @@ MODEL = Model(
     state_names=("vy", "w"),
     state_units=("m/s", "rad/s"),
     rhs_jac=rhs_2dof,
+    rhs_jac_lanes=rhs_2dof_lanes,
     speed_index=-1,
     description="2-DOF single-track (lateral, yaw), constant vx",
     reference="paper eq. (1)",

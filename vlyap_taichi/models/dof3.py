@@ -3,39 +3,38 @@
 import taichi as ti
 
 from ..tyres import slip_angles
-from ._vehicle import N_PARAMS, I, lateral_force
+from ._vehicle import N_PARAMS, I, lateral_force, scalar_rhs_jac
 from .base import Model
-
-vec3 = ti.types.vector(3, ti.f64)
 
 
 @ti.func
-def rhs_3dof(x: ti.template(), p: ti.template()):
-    """f = [dvy/dt m/s^2, dw/dt rad/s^2, dvx/dt m/s^2] of eq. (2) and its exact Jacobian (3x3)."""
-    vy, w, vx = x[0], x[1], x[2]
-    m, Iz, lf, lr = p[I["m"]], p[I["Iz"]], p[I["lf"]], p[I["lr"]]
-    cd, sd = p[I["cos_d"]], p[I["sin_d"]]
-    af, ar, daf, dar = slip_angles(vy, w, vx, lf, lr, p[I["delta"]], cd, sd, p[I["v_eps"]])
+def rhs_3dof_lanes(X: ti.template(), p: ti.template()):
+    """f = [dvy/dt m/s^2, dw/dt rad/s^2, dvx/dt m/s^2] of eq. (2) and its exact Jacobian, for W
+    lanes: X (3, W) -> (3, W), (9, W)."""
+    vy, w, vx = X[0, :], X[1, :], X[2, :]
+    m, Iz, lf, lr = p[I["m"], :], p[I["Iz"], :], p[I["lf"], :], p[I["lr"], :]
+    cd, sd = p[I["cos_d"], :], p[I["sin_d"], :]
+    inv_m, inv_Iz = 1.0 / m, 1.0 / Iz  # loop-invariant: hoisted, no division per stage
+    af, ar, daf, dar = slip_angles(vy, w, vx, lf, lr, p[I["delta"], :], cd, sd, p[I["v_eps"], :])
     Fsf, kf = lateral_force(af, p, True)
     Fsr, kr = lateral_force(ar, p, False)
-    f = vec3(
-        -vx * w + (Fsf * cd + Fsr) / m,
-        (Fsf * cd * lf - Fsr * lr) / Iz,
-        vy * w - Fsf * sd / m,
+    F = ti.Matrix.rows(
+        [
+            -vx * w + (Fsf * cd + Fsr) * inv_m,
+            (Fsf * cd * lf - Fsr * lr) * inv_Iz,
+            vy * w - Fsf * sd * inv_m,
+        ]
     )
-    dFf = kf * daf
-    dFr = kr * dar
-    J = ti.Matrix.zero(ti.f64, 3, 3)
-    for j in ti.static(range(3)):
-        J[0, j] = (dFf[j] * cd + dFr[j]) / m
-        J[1, j] = (dFf[j] * cd * lf - dFr[j] * lr) / Iz
-        J[2, j] = -dFf[j] * sd / m
-    J[0, 1] -= vx
-    J[0, 2] -= w
-    J[2, 0] += w
-    J[2, 1] += vy
-    return f, J
+    dFf = [kf * daf[j, :] for j in ti.static(range(3))]
+    dFr = [kr * dar[j, :] for j in ti.static(range(3))]
+    r0 = [(dFf[j] * cd + dFr[j]) * inv_m for j in ti.static(range(3))]
+    r1 = [(dFf[j] * cd * lf - dFr[j] * lr) * inv_Iz for j in ti.static(range(3))]
+    r2 = [-dFf[j] * sd * inv_m for j in ti.static(range(3))]
+    JJ = ti.Matrix.rows([r0[0], r0[1] - vx, r0[2] - w, r1[0], r1[1], r1[2], r2[0] + w, r2[1] + vy, r2[2]])
+    return F, JJ
 
+
+rhs_3dof = scalar_rhs_jac(rhs_3dof_lanes, 3)
 
 MODEL = Model(
     name="3dof",
@@ -44,6 +43,7 @@ MODEL = Model(
     state_names=("vy", "w", "vx"),
     state_units=("m/s", "rad/s", "m/s"),
     rhs_jac=rhs_3dof,
+    rhs_jac_lanes=rhs_3dof_lanes,
     speed_index=2,
     description="3-DOF single-track (lateral, yaw, longitudinal)",
     reference="paper eq. (2), slip angles eq. (7) with sgn factors",
