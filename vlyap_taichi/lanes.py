@@ -21,6 +21,11 @@ import taichi as ti
 #: points per thread, per state dimension (measured in benchmarks/README.md)
 LANES = {2: 8, 3: 4, 5: 2}
 DEFAULT_LANES = 4
+#: Gram-Schmidt norms are multiplied and their log taken once per LOG_EVERY renormalisations
+#: (or sooner, whenever a factor or the product leaves [_SAFE_LO, _SAFE_HI], so it never overflows)
+LOG_EVERY = 8
+_SAFE_LO, _SAFE_HI = 1e-100, 1e100
+_DBL_MAX = 1.7976931348623157e308
 
 
 def lanes_for(n: int) -> int:
@@ -80,29 +85,26 @@ def make_rk4_step_lanes(rhs_lanes: Callable[..., Any], n: int, W: int) -> Callab
 
 
 def make_gram_schmidt_lanes(n: int, W: int) -> Callable[..., Any]:
-    """A ``ti.func`` ``Q (n*n, W) -> (Q orthonormal, ln norms (n, W))``: modified Gram-Schmidt per lane."""
+    """A ``ti.func`` ``Q (n*n, W) -> (Q orthonormal, norms (n, W))``: modified Gram-Schmidt per lane."""
 
     nn = n * n
 
     @ti.func
     def gram_schmidt_lanes(Q: ti.template()):
-        """Modified Gram-Schmidt on the columns of each lane's frame; ln of the n norms per lane."""
-        R = Q
-        logs = ti.Matrix.zero(ti.f64, n, W)
+        """Modified Gram-Schmidt on the columns of each lane's frame; the n norms per lane."""
+        R = [Q[i, :] for i in ti.static(range(nn))]  # row r*n + c = Q[r, c] of every lane
+        norms = [Q[0, :] for _ in ti.static(range(n))]
         for j in ti.static(range(n)):
-            nrm = ti.sqrt(lane_sum([R[r * n + j, :] * R[r * n + j, :] for r in ti.static(range(n))]))
-            logs[j, :] = ti.log(nrm)
+            nrm = ti.sqrt(lane_sum([R[r * n + j] * R[r * n + j] for r in ti.static(range(n))]))
+            norms[j] = nrm
             inv = 1.0 / nrm
-            R = ti.Matrix.rows([R[i, :] * inv if ti.static(i % n == j) else R[i, :] for i in ti.static(range(nn))])
+            for r in ti.static(range(n)):
+                R[r * n + j] = R[r * n + j] * inv
             for k in ti.static(range(j + 1, n)):
-                dot = lane_sum([R[r * n + j, :] * R[r * n + k, :] for r in ti.static(range(n))])
-                R = ti.Matrix.rows(
-                    [
-                        R[i, :] - dot * R[(i // n) * n + j, :] if ti.static(i % n == k) else R[i, :]
-                        for i in ti.static(range(nn))
-                    ]
-                )
-        return R, logs
+                dot = lane_sum([R[r * n + j] * R[r * n + k] for r in ti.static(range(n))])
+                for r in ti.static(range(n)):
+                    R[r * n + k] = R[r * n + k] - dot * R[r * n + j]
+        return ti.Matrix.rows(R), ti.Matrix.rows(norms)
 
     return gram_schmidt_lanes
 
@@ -158,6 +160,8 @@ def build_advance_lanes(model: Any, W: int) -> Any:
                 flips = ti.Vector([diag_i[idx[lane], 0] for lane in ti.static(range(W))], ti.i64)
                 nrk = ti.Vector([diag_i[idx[lane], 1] for lane in ti.static(range(W))], ti.i64)
                 failed_at = ti.Vector([-1 for _ in ti.static(range(W))], ti.i32)
+                prod = ti.Matrix.one(ti.f64, n, W)  # pending Gram-Schmidt norms, multiplied
+                nprod = 0
                 done = ti.Vector.zero(ti.i32, W)
                 for s in range(nsteps):
                     X1, Q1, dtr = step(X, Qm, Pm, dt)
@@ -165,11 +169,22 @@ def build_advance_lanes(model: Any, W: int) -> Any:
                     for a in ti.static(range(n)):
                         ok &= ti.abs(X1[a, :]) <= big
                     if (step0 + s + 1) % renorm == 0:
-                        Qn, logs = gram_schmidt(Q1)
+                        Qn, nrm = gram_schmidt(Q1)
                         for a in ti.static(range(n)):
-                            ok &= ti.abs(logs[a, :]) <= big
+                            ok &= (nrm[a, :] > 0.0) & (nrm[a, :] <= _DBL_MAX)  # i.e. ln(norm) finite
                         Q1 = Qn
-                        lg += ti.Matrix.rows([ti.select(ok, logs[a, :], 0.0) for a in ti.static(range(n))])
+                        flush = nprod >= LOG_EVERY
+                        for a in ti.static(range(n)):
+                            out = (prod[a, :] < _SAFE_LO) | (prod[a, :] > _SAFE_HI) | (nrm[a, :] < _SAFE_LO)
+                            flush |= (out | (nrm[a, :] > _SAFE_HI)).sum() > 0
+                        if flush:  # ln of the product so far; products of two factors in range never overflow
+                            lg += ti.log(prod)
+                            prod = ti.Matrix.one(ti.f64, n, W)
+                            nprod = 0
+                        prod = ti.Matrix.rows(
+                            [ti.select(ok, prod[a, :] * nrm[a, :], prod[a, :]) for a in ti.static(range(n))]
+                        )
+                        nprod += 1
                     failed_at = ti.select(alive & (ok == 0), step0 + s, failed_at)
                     if ti.static(vi >= 0):
                         flips += ti.cast(ok & ((X1[vi, :] >= 0.0) != (X[vi, :] >= 0.0)), ti.i64)
@@ -183,6 +198,7 @@ def build_advance_lanes(model: Any, W: int) -> Any:
                     alive = ok
                     if alive.sum() == 0:
                         break
+                lg += ti.log(prod)
                 for lane in ti.static(range(W)):
                     if t * W + lane < N and status[idx[lane]] == 0:
                         i = idx[lane]
