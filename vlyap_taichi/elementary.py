@@ -114,3 +114,40 @@ def sincos(x: ti.f64):
     sn = ti.select(q >= 2.0, -sn, sn)
     cs = ti.select((q == 1.0) | (q == 2.0), -cs, cs)
     return sn, cs
+
+
+# --- log (fdlibm e_log.c, as in musl) --------------------------------------------------------
+_LN2_HI = 6.93147180369123816490e-01
+_LN2_LO = 1.90821492927058770002e-10
+_LG1, _LG2, _LG3, _LG4, _LG5, _LG6, _LG7 = (
+    6.666666666666735130e-01,
+    3.999999999940941908e-01,
+    2.857142874366239149e-01,
+    2.222219843214978396e-01,
+    1.818357216161805012e-01,
+    1.531383769920937332e-01,
+    1.479819860511658591e-01,
+)
+_MIN_NORMAL = 2.2250738585072014e-308
+
+
+@ti.func
+def log(x):
+    """ln(x) for finite x > 0, subnormals included (fdlibm e_log.c, branch-free; used on
+    Gram-Schmidt norms, eq. 9). Reduction x = 2^k m, m in [sqrt(2)/2, sqrt(2)), via the bits."""
+    sub = x < _MIN_NORMAL
+    xs = ti.select(sub, x * 18014398509481984.0, x)  # 2^54
+    bits = ti.bit_cast(xs, ti.i64)
+    hx = (bits >> 32) + ti.i64(0x3FF00000 - 0x3FE6A09E)
+    k = (hx >> 20) - ti.i64(0x3FF) - ti.select(sub, ti.i64(54), ti.i64(0))
+    hx = (hx & ti.i64(0x000FFFFF)) + ti.i64(0x3FE6A09E)
+    m = ti.bit_cast((hx << 32) | (bits & ti.i64(0xFFFFFFFF)), ti.f64)
+    f = m - 1.0
+    hfsq = 0.5 * f * f
+    s = f / (2.0 + f)
+    z = s * s
+    w = z * z
+    t1 = w * (_LG2 + w * (_LG4 + w * _LG6))
+    t2 = z * (_LG1 + w * (_LG3 + w * (_LG5 + w * _LG7)))
+    dk = ti.cast(k, ti.f64)
+    return s * (hfsq + (t2 + t1)) + dk * _LN2_LO - hfsq + f + dk * _LN2_HI

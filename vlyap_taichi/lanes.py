@@ -18,13 +18,11 @@ from typing import Any
 
 import taichi as ti
 
+from .elementary import log
+
 #: points per thread, per state dimension (measured in benchmarks/README.md)
 LANES = {2: 8, 3: 4, 5: 2}
 DEFAULT_LANES = 4
-#: Gram-Schmidt norms are multiplied and their log taken once per LOG_EVERY renormalisations
-#: (or sooner, whenever a factor or the product leaves [_SAFE_LO, _SAFE_HI], so it never overflows)
-LOG_EVERY = 8
-_SAFE_LO, _SAFE_HI = 1e-100, 1e100
 _DBL_MAX = 1.7976931348623157e308
 
 
@@ -160,8 +158,6 @@ def build_advance_lanes(model: Any, W: int) -> Any:
                 flips = ti.Vector([diag_i[idx[lane], 0] for lane in ti.static(range(W))], ti.i64)
                 nrk = ti.Vector([diag_i[idx[lane], 1] for lane in ti.static(range(W))], ti.i64)
                 failed_at = ti.Vector([-1 for _ in ti.static(range(W))], ti.i32)
-                prod = ti.Matrix.one(ti.f64, n, W)  # pending Gram-Schmidt norms, multiplied
-                nprod = 0
                 done = ti.Vector.zero(ti.i32, W)
                 for s in range(nsteps):
                     X1, Q1, dtr = step(X, Qm, Pm, dt)
@@ -173,18 +169,8 @@ def build_advance_lanes(model: Any, W: int) -> Any:
                         for a in ti.static(range(n)):
                             ok &= (nrm[a, :] > 0.0) & (nrm[a, :] <= _DBL_MAX)  # i.e. ln(norm) finite
                         Q1 = Qn
-                        flush = nprod >= LOG_EVERY
-                        for a in ti.static(range(n)):
-                            out = (prod[a, :] < _SAFE_LO) | (prod[a, :] > _SAFE_HI) | (nrm[a, :] < _SAFE_LO)
-                            flush |= (out | (nrm[a, :] > _SAFE_HI)).sum() > 0
-                        if flush:  # ln of the product so far; products of two factors in range never overflow
-                            lg += ti.log(prod)
-                            prod = ti.Matrix.one(ti.f64, n, W)
-                            nprod = 0
-                        prod = ti.Matrix.rows(
-                            [ti.select(ok, prod[a, :] * nrm[a, :], prod[a, :]) for a in ti.static(range(n))]
-                        )
-                        nprod += 1
+                        # inline ln (no libm call in the loop); 1.0 -> ln 0 where the lane does not advance
+                        lg += log(ti.Matrix.rows([ti.select(ok, nrm[a, :], 1.0) for a in ti.static(range(n))]))
                     failed_at = ti.select(alive & (ok == 0), step0 + s, failed_at)
                     if ti.static(vi >= 0):
                         flips += ti.cast(ok & ((X1[vi, :] >= 0.0) != (X[vi, :] >= 0.0)), ti.i64)
@@ -198,7 +184,6 @@ def build_advance_lanes(model: Any, W: int) -> Any:
                     alive = ok
                     if alive.sum() == 0:
                         break
-                lg += ti.log(prod)
                 for lane in ti.static(range(W)):
                     if t * W + lane < N and status[idx[lane]] == 0:
                         i = idx[lane]
