@@ -113,22 +113,31 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--t-end", type=float, default=100.0)
     ap.add_argument("--dt", type=float, default=0.01)
     ap.add_argument("--numpy-t-end", type=float, default=10.0, help="horizon the NumPy twin is timed over [s]")
+    ap.add_argument(
+        "--rho-grid",
+        default="9x6@10",
+        help="NVYxNW@T_END for the robust 5-DOF row (its sub-steps make the paper grid take hours here); "
+        "its time is also scaled to the paper grid and horizon per point-second",
+    )
     ap.add_argument("--baseline-rev", default=None, help="git revision whose kernel is the ratio baseline")
     ap.add_argument("--json", default=None, help="write the results here")
     ap.add_argument("--smoke", action="store_true", help="tiny grid and horizon: a few seconds")
     a = ap.parse_args(argv)
     if a.smoke:
         a.rows, a.nvy, a.nw, a.t_end, a.numpy_t_end, a.baseline_rev = "2", 4, 3, 0.2, 0.2, None
+    rho_g, rho_t = a.rho_grid.split("@")
+    rho_nvy, rho_nw = (int(v) for v in rho_g.split("x"))
 
     work = Path(tempfile.mkdtemp(prefix="vlyap-bench-"))
     base_dir = export_revision(a.baseline_rev, work / "baseline") if a.baseline_rev else None
-    n_points = a.nvy * a.nw
-    steps = int(round(a.t_end / a.dt))
     rows = []
     for row in a.rows.split(","):
         dof = int(row.split("-")[0])
         method = "rk4-rho" if row.endswith("rho") else "rk4"
-        grid = [str(a.nvy), str(a.nw), repr(a.t_end), repr(a.dt)]
+        nvy, nw, t_end = (rho_nvy, rho_nw, float(rho_t)) if method == "rk4-rho" else (a.nvy, a.nw, a.t_end)
+        n_points = nvy * nw
+        steps = int(round(t_end / a.dt))
+        grid = [str(nvy), str(nw), repr(t_end), repr(a.dt)]
         cache = work / f"cache-{row}"
         cold = child(ROOT, cache, [str(dof), method, a.threads, "compile", "-", *grid])
         out = work / f"spec-{row}.npy"
@@ -145,9 +154,14 @@ def main(argv: list[str] | None = None) -> int:
             "rk4_steps": run["rk4_steps"],
             "n_failed": run["n_failed"],
             "point_steps_per_s": n_points * steps / run["kernel_s"],
+            "grid": [nvy, nw],
+            "t_end": t_end,
         }
+        full = a.nvy * a.nw * a.t_end / (n_points * t_end)
+        if full != 1.0:
+            r["run_s_scaled_to_paper_grid"] = run["kernel_s"] * full
         if method == "rk4":
-            npy = numpy_time(dof, a.nvy, a.nw, min(a.numpy_t_end, a.t_end), a.dt)
+            npy = numpy_time(dof, nvy, nw, min(a.numpy_t_end, t_end), a.dt)
             r["numpy"] = npy
             r["numpy_s_scaled"] = n_points * steps / npy["point_steps_per_s"]
             r["speedup_vs_numpy"] = r["numpy_s_scaled"] / r["run_s"]
@@ -164,6 +178,7 @@ def main(argv: list[str] | None = None) -> int:
             r["baseline"] = {
                 "rev": a.baseline_rev,
                 "run_s": b["kernel_s"],
+                "compile_cold_s": b["compile_s"],
                 "speedup": b["kernel_s"] / r["run_s"],
                 "max_abs_change": float(np.nanmax(diff)),
                 "points_changed_gt_1e-10": int(np.sum(diff > 1e-10)),
@@ -189,6 +204,10 @@ def format_row(r: dict) -> str:
         f"{r['row']:>6}: compile cold {r['compile_cold_s']:5.2f} s, warm {r['compile_warm_s']:5.2f} s; "
         f"run {r['run_s']:7.2f} s ({r['point_steps_per_s'] / 1e6:6.2f} M point-steps/s)"
     )
+    if "run_s_scaled_to_paper_grid" in r:
+        s += (
+            f" [{r['grid'][0]}x{r['grid'][1]}, T={r['t_end']:g} s; paper grid ~{r['run_s_scaled_to_paper_grid']:.0f} s]"
+        )
     if "numpy" in r:
         s += f"; NumPy {r['numpy_s_scaled']:7.1f} s ({r['speedup_vs_numpy']:5.1f}x)"
     if "baseline" in r:
