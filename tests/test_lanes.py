@@ -12,16 +12,18 @@ from vlyap_taichi.lyapunov import LyapunovRun
 from vlyap_taichi.models import VEHICLE_MODELS
 
 
-def _run(model, x0, pvec, case=None):
-    run = LyapunovRun(model, x0, pvec, case=case, dt=0.01)
+def _run(model, x0, pvec, case=None, renorm=1):
+    run = LyapunovRun(model, x0, pvec, case=case, dt=0.01, renorm=renorm)
     for k in (37, 63):  # two chunks: state carried between launches
         run.advance(k)
     d = run.diagnostics()
     return run.snapshot(), run.state(), d
 
 
-@pytest.mark.parametrize("dof", [2, 3, 5])
-def test_lanes_kernel_equals_one_point_kernel(dof):
+@pytest.mark.parametrize("dof,renorm", [(2, 1), (3, 1), (5, 1), (3, 3)])
+def test_lanes_kernel_equals_one_point_kernel(dof, renorm):
+    """Same states and diagnostics; exponents to 1e-11 (the lane kernel takes one ln per 8 products
+    of Gram-Schmidt norms, partly pending across launches, instead of one ln per norm)."""
     model = VEHICLE_MODELS[dof]
     W = lanes_for(model.n)
     scalar = dataclasses.replace(model, rhs_jac_lanes=None)  # the one-point kernel
@@ -33,8 +35,8 @@ def test_lanes_kernel_equals_one_point_kernel(dof):
     case = (np.arange(N) % 2).astype(np.int32)  # lane-mates with different parameter rows
     x0 = np.stack([full_states(pts[i : i + 1], model.n, 30.0, mps[case[i]])[0] for i in range(N)])
     x0[4, 0] = 1e305  # fails (non-finite) at its first step, its lane-mates go on
-    a_snap, a_x, a_d = _run(model, x0, pvec, case)
-    b_snap, b_x, b_d = _run(scalar, x0, pvec, case)
+    a_snap, a_x, a_d = _run(model, x0, pvec, case, renorm)
+    b_snap, b_x, b_d = _run(scalar, x0, pvec, case, renorm)
     assert a_snap.status[4] == 1 and a_d["fail_step"][4] == 0
     assert np.array_equal(a_snap.status, b_snap.status)
     for k in ("fail_step", "steps_done", "rk4_steps", "vx_sign_changes"):

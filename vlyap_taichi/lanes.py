@@ -23,6 +23,10 @@ from .elementary import log
 #: points per thread, per state dimension (measured in benchmarks/README.md)
 LANES = {2: 8, 3: 4, 5: 2}
 DEFAULT_LANES = 4
+#: Gram-Schmidt norms are multiplied and their ln taken once per LOG_EVERY renormalisations; the
+#: product still pending at the end of a launch is kept in LyapunovRun's ``pend`` array
+LOG_EVERY = 8
+_SAFE_LO, _SAFE_HI = 1e-100, 1e100
 _DBL_MAX = 1.7976931348623157e308
 
 
@@ -108,8 +112,9 @@ def make_gram_schmidt_lanes(n: int, W: int) -> Callable[..., Any]:
 
 
 def build_advance_lanes(model: Any, W: int) -> Any:
-    """The chunk kernel of :func:`vlyap_taichi.lyapunov.advance_kernel` (same arguments) for the
-    fixed-step RK4, W points per thread."""
+    """The chunk kernel of :func:`vlyap_taichi.lyapunov.advance_kernel` for the fixed-step RK4, W
+    points per thread: the one-point kernel's arguments plus ``pend`` (N, n), the products of
+    Gram-Schmidt norms not yet in ``acc`` (1 initially; ln(pend) belongs to the exponents)."""
     n = model.n
     nn = n * n
     P = model.n_params
@@ -137,6 +142,7 @@ def build_advance_lanes(model: Any, W: int) -> Any:
         renorm: ti.i32,
         zmax: ti.f64,
         max_sub: ti.i32,
+        pend: ti.types.ndarray(dtype=ti.f64, ndim=2),
     ):
         N = x.shape[0]
         ti.loop_config(block_dim=1)
@@ -152,6 +158,7 @@ def build_advance_lanes(model: Any, W: int) -> Any:
                     [[Q[idx[lane], r // n, r % n] for lane in ti.static(range(W))] for r in ti.static(range(nn))]
                 )
                 lg = ti.Matrix([[acc[idx[lane], a] for lane in ti.static(range(W))] for a in ti.static(range(n))])
+                prod = ti.Matrix([[pend[idx[lane], a] for lane in ti.static(range(W))] for a in ti.static(range(n))])
                 tr = ti.Vector([trace[idx[lane]] for lane in ti.static(range(W))])
                 vmin = ti.Vector([diag_f[idx[lane], 0] for lane in ti.static(range(W))])
                 hmin = ti.Vector([diag_f[idx[lane], 1] for lane in ti.static(range(W))])
@@ -169,8 +176,23 @@ def build_advance_lanes(model: Any, W: int) -> Any:
                         for a in ti.static(range(n)):
                             ok &= (nrm[a, :] > 0.0) & (nrm[a, :] <= _DBL_MAX)  # i.e. ln(norm) finite
                         Q1 = Qn
-                        # inline ln (no libm call in the loop); 1.0 -> ln 0 where the lane does not advance
-                        lg += log(ti.Matrix.rows([ti.select(ok, nrm[a, :], 1.0) for a in ti.static(range(n))]))
+                        # products of the norms, ln taken once per LOG_EVERY renormalisations (by the global
+                        # count, so chunking is invisible) or first whenever a factor or the product of an
+                        # advancing lane leaves [_SAFE_LO, _SAFE_HI] (a product of two such never overflows)
+                        early = False
+                        for a in ti.static(range(n)):
+                            f, q = nrm[a, :], prod[a, :]
+                            out = (f < _SAFE_LO) | (f > _SAFE_HI) | (q < _SAFE_LO) | (q > _SAFE_HI)
+                            early |= (ok & out).sum() > 0
+                        if early:
+                            lg += log(prod)
+                            prod = ti.Matrix.one(ti.f64, n, W)
+                        prod = ti.Matrix.rows(
+                            [ti.select(ok, prod[a, :] * nrm[a, :], prod[a, :]) for a in ti.static(range(n))]
+                        )
+                        if ((step0 + s + 1) // renorm) % LOG_EVERY == 0:
+                            lg += log(prod)
+                            prod = ti.Matrix.one(ti.f64, n, W)
                     failed_at = ti.select(alive & (ok == 0), step0 + s, failed_at)
                     if ti.static(vi >= 0):
                         flips += ti.cast(ok & ((X1[vi, :] >= 0.0) != (X[vi, :] >= 0.0)), ti.i64)
@@ -190,6 +212,7 @@ def build_advance_lanes(model: Any, W: int) -> Any:
                         for a in ti.static(range(n)):
                             x[i, a] = X[a, lane]
                             acc[i, a] = lg[a, lane]
+                            pend[i, a] = prod[a, lane]
                         for r in ti.static(range(nn)):
                             Q[i, r // n, r % n] = Qm[r, lane]
                         trace[i] = tr[lane]

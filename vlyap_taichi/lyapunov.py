@@ -189,12 +189,18 @@ def _build_advance(model: Model, adaptive: bool) -> Any:
     return advance
 
 
+def uses_lanes(model: Model, integrator: Integrator) -> bool:
+    """Whether the chunk kernel is the lane kernel of :mod:`vlyap_taichi.lanes` (fixed-step RK4 of
+    a model with a lane form), which takes one more argument: the pending norm products."""
+    return not integrator.adaptive and model.rhs_jac_lanes is not None
+
+
 def advance_kernel(model: Model, integrator: Integrator) -> Any:
     """The compiled (cached) chunk kernel for a model and a method (fixed-step RK4 of a model
     with a lane form: several points per thread, :mod:`vlyap_taichi.lanes`)."""
     key = (id(model), model.name, integrator.adaptive)
     if key not in _KERNELS:
-        if not integrator.adaptive and model.rhs_jac_lanes is not None:
+        if uses_lanes(model, integrator):
             _KERNELS[key] = build_advance_lanes(model, lanes_for(model.n))
         else:
             _KERNELS[key] = _build_advance(model, integrator.adaptive)
@@ -290,6 +296,8 @@ class LyapunovRun:
         self._diag_i = nd(ti.i64, (N, 2), 0)
         self._params = nd(ti.f64, params.shape, params)
         self._case = nd(ti.i32, (N,), case)
+        self._lanes = uses_lanes(self.model, self.integrator)
+        self._pend = nd(ti.f64, (N, n), 1.0) if self._lanes else None  # norm products not yet in acc
 
     @property
     def t(self) -> float:
@@ -306,6 +314,7 @@ class LyapunovRun:
             self._x, self._Q, self._acc, self._trace, self._status, self._fail, self._done,
             self._diag_f, self._diag_i, self._params, self._case,
             self.steps, nsteps, self.dt, self.renorm, self.integrator.zmax, self.integrator.max_substeps,
+            *((self._pend,) if self._lanes else ()),
         )  # fmt: skip
         ti.sync()
         self.kernel_seconds += time.perf_counter() - t0
@@ -316,6 +325,8 @@ class LyapunovRun:
         status = self._status.to_numpy()
         T = self.steps * self.dt
         acc = self._acc.to_numpy()
+        if self._lanes:
+            acc = acc + np.log(self._pend.to_numpy())
         if self.integrator.adaptive or self.renorm == 1:
             logs = acc
         else:
