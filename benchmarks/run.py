@@ -122,7 +122,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--baseline-rev", default=None, help="git revision whose kernel is the ratio baseline")
     ap.add_argument("--json", default=None, help="write the results here")
     ap.add_argument("--smoke", action="store_true", help="tiny grid and horizon: a few seconds")
+    ap.add_argument("--table", default=None, metavar="JSON", help="print the Markdown table of a results file and exit")
     a = ap.parse_args(argv)
+    if a.table:
+        print(markdown_table(json.loads(Path(a.table).read_text())))
+        return 0
     if a.smoke:
         a.rows, a.nvy, a.nw, a.t_end, a.numpy_t_end, a.baseline_rev = "2", 4, 3, 0.2, 0.2, None
     rho_g, rho_t = a.rho_grid.split("@")
@@ -197,6 +201,42 @@ def main(argv: list[str] | None = None) -> int:
     if a.json:
         Path(a.json).write_text(json.dumps(doc, indent=1))
     return 0
+
+
+def markdown_table(doc: dict) -> str:
+    """The results of one run as a Markdown table (README)."""
+    st = doc["settings"]
+    head = (
+        "| row | points x T | compile cold / warm [s] | run [s] | M point-steps/s | NumPy [s] (ratio) "
+        "| unoptimised [s] (ratio) | unoptimised cold compile [s] "
+        "| max abs change of exponents [1/s]: all / well-conditioned (ill-conditioned points) |"
+    )
+    lines = [head, "|" + "---|" * 9]
+    for r in doc["rows"]:
+        b = r.get("baseline")
+        run = f"{r['run_s']:.2f}"
+        if "run_s_scaled_to_paper_grid" in r:
+            run += f" (paper grid ~{r['run_s_scaled_to_paper_grid']:.0f})"
+        npy = f"{r['numpy_s_scaled']:.1f} ({r['speedup_vs_numpy']:.1f}x)" if "numpy" in r else "-"
+        base = f"{b['run_s']:.2f} ({b['speedup']:.2f}x)" if b else "-"
+        bcold = f"{b['compile_cold_s']:.2f}" if b else "-"
+        chg = (
+            f"{b['max_abs_change']:.1e} / {b['max_abs_change_well_conditioned']:.1e} ({b['ill_conditioned_points']})"
+            if b
+            else "-"
+        )
+        lines.append(
+            f"| {r['row']} ({r['method']}) | {r['grid'][0]}x{r['grid'][1]} x {r['t_end']:g} s "
+            f"| {r['compile_cold_s']:.2f} / {r['compile_warm_s']:.2f} | {run} | {r['point_steps_per_s'] / 1e6:.2f} "
+            f"| {npy} | {base} | {bcold} | {chg} |"
+        )
+    lines.append("")
+    lines.append(
+        f"threads: {st['threads']}, dt = {st['dt']} s, baseline {st['baseline_rev']}, "
+        f"NumPy timed over {st['numpy_t_end']} s; {doc['machine']['cpu']}, {doc['machine']['cores']} cores; "
+        f"{doc['created']}"
+    )
+    return "\n".join(lines)
 
 
 def format_row(r: dict) -> str:

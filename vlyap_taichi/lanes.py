@@ -5,9 +5,13 @@ tangent frames (n*n, W) (row r*n + c holds Q[r, c] of every lane), parameters (n
 Jacobians (n*n, W). The model's ``rhs_jac_lanes`` and the tyre functions are branch-free, so
 each operation is one instruction over the W lanes (LLVM's SLP vectoriser packs them into AVX
 registers) and the W independent dependency chains hide the latency of divisions and
-polynomials. Per point the arithmetic is the same as in the one-point kernel of
-:mod:`vlyap_taichi.lyapunov`, whose semantics (status, fail step, diagnostics) this kernel
-reproduces lane by lane; points that fail stop updating while their lane-mates go on.
+polynomials. Per point the state and frame arithmetic is the same as in the one-point kernel of
+:mod:`vlyap_taichi.lyapunov` (the same model code), whose semantics (status, fail step,
+diagnostics) this kernel reproduces lane by lane; points that fail stop updating while their
+lane-mates go on. The logs of the Gram-Schmidt norms are summed differently: the norms are
+multiplied and one inline ln taken per LOG_EVERY renormalisations (no libm call in the loop),
+the product still pending at the end of a launch kept in ``pend`` (``LyapunovRun`` adds its ln
+in ``snapshot``), so chunked launches give bitwise the same exponents as one launch.
 
 Only the fixed-step RK4 uses lanes; the adaptive method (each point its own sub-steps) keeps the
 one-point kernel.
