@@ -25,7 +25,7 @@ import taichi as ti
 from .elementary import log
 
 #: points per thread, per state dimension (measured in benchmarks/README.md)
-LANES = {2: 8, 3: 4, 5: 2}
+LANES = {2: 8, 3: 8, 5: 4}
 DEFAULT_LANES = 4
 #: Gram-Schmidt norms are multiplied and their ln taken once per LOG_EVERY renormalisations; the
 #: product still pending at the end of a launch is kept in LyapunovRun's ``pend`` array
