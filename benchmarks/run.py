@@ -113,22 +113,35 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--t-end", type=float, default=100.0)
     ap.add_argument("--dt", type=float, default=0.01)
     ap.add_argument("--numpy-t-end", type=float, default=10.0, help="horizon the NumPy twin is timed over [s]")
+    ap.add_argument(
+        "--rho-grid",
+        default="9x6@10",
+        help="NVYxNW@T_END for the robust 5-DOF row (its sub-steps make the paper grid take hours here); "
+        "its time is also scaled to the paper grid and horizon per point-second",
+    )
     ap.add_argument("--baseline-rev", default=None, help="git revision whose kernel is the ratio baseline")
     ap.add_argument("--json", default=None, help="write the results here")
     ap.add_argument("--smoke", action="store_true", help="tiny grid and horizon: a few seconds")
+    ap.add_argument("--table", default=None, metavar="JSON", help="print the Markdown table of a results file and exit")
     a = ap.parse_args(argv)
+    if a.table:
+        print(markdown_table(json.loads(Path(a.table).read_text())))
+        return 0
     if a.smoke:
         a.rows, a.nvy, a.nw, a.t_end, a.numpy_t_end, a.baseline_rev = "2", 4, 3, 0.2, 0.2, None
+    rho_g, rho_t = a.rho_grid.split("@")
+    rho_nvy, rho_nw = (int(v) for v in rho_g.split("x"))
 
     work = Path(tempfile.mkdtemp(prefix="vlyap-bench-"))
     base_dir = export_revision(a.baseline_rev, work / "baseline") if a.baseline_rev else None
-    n_points = a.nvy * a.nw
-    steps = int(round(a.t_end / a.dt))
     rows = []
     for row in a.rows.split(","):
         dof = int(row.split("-")[0])
         method = "rk4-rho" if row.endswith("rho") else "rk4"
-        grid = [str(a.nvy), str(a.nw), repr(a.t_end), repr(a.dt)]
+        nvy, nw, t_end = (rho_nvy, rho_nw, float(rho_t)) if method == "rk4-rho" else (a.nvy, a.nw, a.t_end)
+        n_points = nvy * nw
+        steps = int(round(t_end / a.dt))
+        grid = [str(nvy), str(nw), repr(t_end), repr(a.dt)]
         cache = work / f"cache-{row}"
         cold = child(ROOT, cache, [str(dof), method, a.threads, "compile", "-", *grid])
         out = work / f"spec-{row}.npy"
@@ -145,9 +158,14 @@ def main(argv: list[str] | None = None) -> int:
             "rk4_steps": run["rk4_steps"],
             "n_failed": run["n_failed"],
             "point_steps_per_s": n_points * steps / run["kernel_s"],
+            "grid": [nvy, nw],
+            "t_end": t_end,
         }
+        full = a.nvy * a.nw * a.t_end / (n_points * t_end)
+        if full != 1.0:
+            r["run_s_scaled_to_paper_grid"] = run["kernel_s"] * full
         if method == "rk4":
-            npy = numpy_time(dof, a.nvy, a.nw, min(a.numpy_t_end, a.t_end), a.dt)
+            npy = numpy_time(dof, nvy, nw, min(a.numpy_t_end, t_end), a.dt)
             r["numpy"] = npy
             r["numpy_s_scaled"] = n_points * steps / npy["point_steps_per_s"]
             r["speedup_vs_numpy"] = r["numpy_s_scaled"] / r["run_s"]
@@ -164,6 +182,7 @@ def main(argv: list[str] | None = None) -> int:
             r["baseline"] = {
                 "rev": a.baseline_rev,
                 "run_s": b["kernel_s"],
+                "compile_cold_s": b["compile_s"],
                 "speedup": b["kernel_s"] / r["run_s"],
                 "max_abs_change": float(np.nanmax(diff)),
                 "points_changed_gt_1e-10": int(np.sum(diff > 1e-10)),
@@ -184,11 +203,51 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def markdown_table(doc: dict) -> str:
+    """The results of one run as a Markdown table (README)."""
+    st = doc["settings"]
+    head = (
+        "| row | points x T | compile cold / warm [s] | run [s] | M point-steps/s | NumPy [s] (ratio) "
+        "| unoptimised [s] (ratio) | unoptimised cold compile [s] "
+        "| max abs change of exponents [1/s]: all / well-conditioned (ill-conditioned points) |"
+    )
+    lines = [head, "|" + "---|" * 9]
+    for r in doc["rows"]:
+        b = r.get("baseline")
+        run = f"{r['run_s']:.2f}"
+        if "run_s_scaled_to_paper_grid" in r:
+            run += f" (paper grid ~{r['run_s_scaled_to_paper_grid']:.0f})"
+        npy = f"{r['numpy_s_scaled']:.1f} ({r['speedup_vs_numpy']:.1f}x)" if "numpy" in r else "-"
+        base = f"{b['run_s']:.2f} ({b['speedup']:.2f}x)" if b else "-"
+        bcold = f"{b['compile_cold_s']:.2f}" if b else "-"
+        chg = (
+            f"{b['max_abs_change']:.1e} / {b['max_abs_change_well_conditioned']:.1e} ({b['ill_conditioned_points']})"
+            if b
+            else "-"
+        )
+        lines.append(
+            f"| {r['row']} ({r['method']}) | {r['grid'][0]}x{r['grid'][1]} x {r['t_end']:g} s "
+            f"| {r['compile_cold_s']:.2f} / {r['compile_warm_s']:.2f} | {run} | {r['point_steps_per_s'] / 1e6:.2f} "
+            f"| {npy} | {base} | {bcold} | {chg} |"
+        )
+    lines.append("")
+    lines.append(
+        f"threads: {st['threads']}, dt = {st['dt']} s, baseline {st['baseline_rev']}, "
+        f"NumPy timed over {st['numpy_t_end']} s; {doc['machine']['cpu']}, {doc['machine']['cores']} cores; "
+        f"{doc['created']}"
+    )
+    return "\n".join(lines)
+
+
 def format_row(r: dict) -> str:
     s = (
         f"{r['row']:>6}: compile cold {r['compile_cold_s']:5.2f} s, warm {r['compile_warm_s']:5.2f} s; "
         f"run {r['run_s']:7.2f} s ({r['point_steps_per_s'] / 1e6:6.2f} M point-steps/s)"
     )
+    if "run_s_scaled_to_paper_grid" in r:
+        s += (
+            f" [{r['grid'][0]}x{r['grid'][1]}, T={r['t_end']:g} s; paper grid ~{r['run_s_scaled_to_paper_grid']:.0f} s]"
+        )
     if "numpy" in r:
         s += f"; NumPy {r['numpy_s_scaled']:7.1f} s ({r['speedup_vs_numpy']:5.1f}x)"
     if "baseline" in r:

@@ -22,6 +22,7 @@ import taichi as ti
 
 from . import backend
 from .integrators import RK4, Integrator, make_rk4_step
+from .lanes import build_advance_lanes, lanes_for
 from .models.base import Model
 
 STATUS_OK = 0
@@ -234,11 +235,21 @@ def _build_rayleigh(model: Model) -> Any:
     return rayleigh
 
 
+def uses_lanes(model: Model, integrator: Integrator) -> bool:
+    """Whether the chunk kernel is the lane kernel of :mod:`vlyap_taichi.lanes` (fixed-step RK4 of
+    a model with a lane form), which takes one more argument: the pending norm products."""
+    return not integrator.adaptive and model.rhs_jac_lanes is not None
+
+
 def advance_kernel(model: Model, integrator: Integrator) -> Any:
-    """The compiled (cached) chunk kernel for a model and a method."""
+    """The compiled (cached) chunk kernel for a model and a method (fixed-step RK4 of a model
+    with a lane form: several points per thread, :mod:`vlyap_taichi.lanes`)."""
     key = (id(model), model.name, integrator.adaptive)
     if key not in _KERNELS:
-        _KERNELS[key] = _build_advance(model, integrator.adaptive)
+        if uses_lanes(model, integrator):
+            _KERNELS[key] = build_advance_lanes(model, lanes_for(model.n))
+        else:
+            _KERNELS[key] = _build_advance(model, integrator.adaptive)
     return _KERNELS[key]
 
 
@@ -334,6 +345,8 @@ class LyapunovRun:
         self._diag_i = nd(ti.i64, (N, 2), 0)
         self._params = nd(ti.f64, params.shape, params)
         self._case = nd(ti.i32, (N,), case)
+        self._lanes = uses_lanes(self.model, self.integrator)
+        self._pend = nd(ti.f64, (N, n), 1.0) if self._lanes else None  # norm products not yet in acc
 
     @property
     def t(self) -> float:
@@ -346,10 +359,13 @@ class LyapunovRun:
             self.steps += max(nsteps, 0)
             return
         t0 = time.perf_counter()
+        # the lane kernel (fixed step) has no adaptive-only arrays (acc_gs, zcol) but pending products
+        extra = () if self._lanes else (self._acc_gs, self._zcol)
         self._kernel(
-            self._x, self._Q, self._acc, self._acc_gs, self._zcol, self._trace, self._status, self._fail, self._done,
+            self._x, self._Q, self._acc, *extra, self._trace, self._status, self._fail, self._done,
             self._diag_f, self._diag_i, self._params, self._case,
             self.steps, nsteps, self.dt, self.renorm, self.integrator.zmax, self.integrator.max_substeps,
+            *((self._pend,) if self._lanes else ()),
         )  # fmt: skip
         ti.sync()
         self.kernel_seconds += time.perf_counter() - t0
@@ -360,6 +376,8 @@ class LyapunovRun:
         status = self._status.to_numpy()
         T = self.steps * self.dt
         acc = self._acc.to_numpy()
+        if self._lanes:
+            acc = acc + np.log(self._pend.to_numpy())
         if self.integrator.adaptive:
             # per column: the discrete Gram-Schmidt logs where RK4 resolved that direction
             # throughout (max |q_j^T J q_j| h <= Z_RESOLVED), else the continuous-QR quadrature

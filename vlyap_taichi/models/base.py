@@ -13,6 +13,9 @@ class Model:
     computing the right-hand side and its exact Jacobian together (they share every
     transcendental). ``speed_index`` is the state index of the longitudinal speed vx (-1 when vx
     is not a state); the kernel tracks min |vx| and sign changes of that component.
+    ``rhs_jac_lanes`` (optional) is the same right-hand side for W points at once, in the lane
+    layout of :mod:`vlyap_taichi.lanes` (states (n, W), parameters (n_params, W) -> f (n, W),
+    J (n*n, W)); with it the fixed-step kernel advances W points per thread in SIMD lanes.
     """
 
     name: str
@@ -24,6 +27,7 @@ class Model:
     speed_index: int = -1
     #: optional ``ti.func`` ``(p) -> vec(n)``: generalised inertia of each state (for step control)
     inertia: Callable[..., Any] | None = field(default=None, repr=False)
+    rhs_jac_lanes: Callable[..., Any] | None = field(default=None, repr=False)
     description: str = ""
     reference: str = ""
 
