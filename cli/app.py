@@ -48,8 +48,9 @@ def _known_errors() -> tuple[type[BaseException], ...]:
     from vlyap_taichi.params import ParameterError
     from vlyap_taichi.plotting import PlotError
     from vlyap_taichi.result import ResultError
+    from vlyap_taichi.study import StudyError
 
-    return (InputError, GridError, ParameterError, ResultError, BackendError, PlotError, CLIError)
+    return (InputError, GridError, ParameterError, ResultError, BackendError, PlotError, StudyError, CLIError)
 
 
 def check_writable(path: Path) -> None:

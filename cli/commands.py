@@ -6,6 +6,7 @@ One line per module (so parallel branches merge cleanly); keep the list sorted. 
 # isort: skip_file
 
 from . import converge  # noqa: F401
+from . import figures  # noqa: F401
 from . import params_cmd  # noqa: F401
 from . import phase  # noqa: F401
 from . import plot  # noqa: F401

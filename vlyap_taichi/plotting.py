@@ -217,6 +217,145 @@ def map_figure(data: MapData | Result, *, cmap: str = DEFAULT_CMAP, **mask: floa
 
 
 # ---------------------------------------------------------------------------------------------
+# Multi-panel maps (the paper's figures: roads side by side, snapshots side by side)
+# ---------------------------------------------------------------------------------------------
+
+BOUNDARY_COLOR = "white"
+
+
+@dataclass
+class MapItem:
+    """One panel of :func:`maps_figure`: ``key`` ('lle', 'lsum' or 'asymptotic') of ``result``,
+    hiding values below ``threshold``, under the panel title ``title``."""
+
+    result: Result
+    key: str
+    title: str
+    threshold: float | None = None
+
+
+def panel_data(item: MapItem) -> tuple[MapData, Panel]:
+    """The data drawn in one panel (the masked values, what was hidden, the failed points)."""
+    other = "lsum" if item.key != "lsum" else "lle"
+    data = map_data(item.result, lle_min=item.threshold, panels=(item.key, other))
+    return data, data.panels[0]
+
+
+def stable_mask(result: Result) -> np.ndarray | None:
+    """The outcome label's stable region as a bool grid, or None without labels."""
+    if "outcome" not in result:
+        return None
+    return np.asarray(result["outcome"]) == 0
+
+
+def maps_figure(
+    items: list[MapItem], *, suptitle: str, cmap: str = DEFAULT_CMAP, boundary: bool = True, ncols: int | None = None
+) -> Figure:
+    """Grid heat maps side by side over the same vy-w axes, each with its own colour bar (with
+    unit), failed points in magenta, hidden (below-threshold) cells grey, and the outcome label's
+    stable-region boundary as a contour line."""
+    from matplotlib.lines import Line2D
+
+    check_cmap(cmap)
+    if not items or not all(it.result.is_grid for it in items):
+        raise PlotError("maps_figure needs grid results")
+    ncols = ncols or len(items)
+    nrows = -(-len(items) // ncols)
+    fig = Figure(figsize=(6.0 * ncols + 0.5, 5.0 * nrows + 0.9), dpi=DPI, layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = np.atleast_1d(fig.subplots(nrows, ncols, sharex=True, sharey=True)).ravel()
+    failed_cmap = ListedColormap([FAILED_COLOR])
+    for ax, item in zip(axes, items, strict=False):
+        data, panel = panel_data(item)
+        ax.set_facecolor(HIDDEN_COLOR)
+        finite = panel.values.compressed()
+        norm = Normalize(float(finite.min()), float(finite.max())) if finite.size else Normalize(0.0, 1.0)
+        if norm.vmin == norm.vmax:
+            norm = Normalize(norm.vmin - 0.5, norm.vmax + 0.5)
+        mesh = ax.pcolormesh(data.x, data.y, panel.values.T, cmap=cmap, norm=norm, shading="nearest")
+        if data.n_failed:
+            fmask = np.ma.masked_array(np.ones(data.failed.shape), mask=~data.failed)
+            ax.pcolormesh(data.x, data.y, fmask.T, cmap=failed_cmap, shading="nearest", vmin=0, vmax=1)
+        handles: list[Any] = [Patch(facecolor=FAILED_COLOR, edgecolor="k", label=f"failed: {data.n_failed}")]
+        st = stable_mask(item.result)
+        if boundary and st is not None and st.any() and not st.all():
+            ax.contour(data.x, data.y, st.T.astype(float), levels=[0.5], colors=BOUNDARY_COLOR, linewidths=1.6)
+            ax.contour(data.x, data.y, st.T.astype(float), levels=[0.5], colors="k", linewidths=0.6)
+            handles.append(Line2D([], [], color="k", lw=1.2, label="stable-region boundary (outcome)"))
+        if panel.threshold is not None:
+            handles.append(
+                Patch(facecolor=HIDDEN_COLOR, edgecolor="k",
+                      label=f"< {panel.threshold:g} {data.unit} (hidden): {int(panel.hidden.sum())}")
+            )  # fmt: skip
+        dx, dy = data.x[1] - data.x[0], data.y[1] - data.y[0]
+        ax.set_xlim(data.x[0] - 0.5 * dx, data.x[-1] + 0.5 * dx)
+        ax.set_ylim(data.y[0] - 0.5 * dy, data.y[-1] + 0.5 * dy)
+        fig.colorbar(mesh, ax=ax, label=panel.label)
+        ax.set_xlabel("initial lateral velocity vy [m/s]")
+        ax.set_ylabel("initial yaw rate ω [rad/s]")
+        ax.tick_params(labelleft=True, labelbottom=True)
+        ax.set_title(item.title, fontsize=9)
+        ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=3, fontsize=7.5,
+                  frameon=False)  # fmt: skip
+    for ax in axes[len(items) :]:
+        ax.set_visible(False)
+    fig.suptitle(suptitle, fontsize=10)
+    return fig
+
+
+def linear_fit(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
+    """Least-squares line y = a x + b over the finite pairs: (a, b, R²)."""
+    x, y = np.asarray(x, float).ravel(), np.asarray(y, float).ravel()
+    ok = np.isfinite(x) & np.isfinite(y)
+    x, y = x[ok], y[ok]
+    if x.size < 2 or np.ptp(x) == 0:
+        return float("nan"), float("nan"), float("nan")
+    a, b = np.polyfit(x, y, 1)
+    ss_res = float(np.sum((y - (a * x + b)) ** 2))
+    ss_tot = float(np.sum((y - y.mean()) ** 2))
+    return float(a), float(b), 1.0 - ss_res / ss_tot if ss_tot > 0 else float("nan")
+
+
+@dataclass
+class ScatterItem:
+    """One panel of :func:`scatter_fit_figure`: y against x over the points, coloured by ``stable``."""
+
+    x: np.ndarray
+    y: np.ndarray
+    xlabel: str
+    ylabel: str
+    title: str
+    stable: np.ndarray | None = None
+
+
+def scatter_fit_figure(items: list[ScatterItem], *, suptitle: str) -> Figure:
+    """Scatter plots side by side with the least-squares line and R² written on each (Fig. 4)."""
+    fig = Figure(figsize=(6.0 * len(items), 5.4), dpi=DPI, layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = np.atleast_1d(fig.subplots(1, len(items))).ravel()
+    for ax, it in zip(axes, items, strict=True):
+        x, y = np.asarray(it.x, float).ravel(), np.asarray(it.y, float).ravel()
+        ok = np.isfinite(x) & np.isfinite(y)
+        st = np.asarray(it.stable, bool).ravel() if it.stable is not None else np.zeros(x.shape, bool)
+        ax.scatter(x[ok & ~st], y[ok & ~st], s=7, color="C1", alpha=0.7, label="unstable (spun round)")
+        ax.scatter(x[ok & st], y[ok & st], s=7, color="C0", alpha=0.7, label="stable (outcome)")
+        a, b, r2 = linear_fit(x, y)
+        if math.isfinite(a):
+            xs = np.array([x[ok].min(), x[ok].max()])
+            sign = "+" if b >= 0 else "−"
+            ax.plot(xs, a * xs + b, "k-", lw=1.2, label=f"least squares: y = {a:.4g} x {sign} {abs(b):.4g}")
+            ax.text(0.04, 0.95, f"R² = {r2:.5f}\nslope {a:.4g}, intercept {b:.4g}\n{int(ok.sum())} points",
+                    transform=ax.transAxes, va="top", fontsize=9, bbox=dict(facecolor="white", alpha=0.85))  # fmt: skip
+        ax.set_xlabel(it.xlabel)
+        ax.set_ylabel(it.ylabel)
+        ax.set_title(it.title, fontsize=9)
+        ax.legend(loc="lower right", fontsize=8)
+        ax.grid(alpha=0.3)
+    fig.suptitle(suptitle, fontsize=10)
+    return fig
+
+
+# ---------------------------------------------------------------------------------------------
 # Phase portraits
 # ---------------------------------------------------------------------------------------------
 
@@ -231,22 +370,29 @@ def phase_figure(
     ylim: tuple[float, float] | None = None,
     vx_as: str = "none",
     arrows: bool = True,
+    fig: Figure | None = None,
+    ax: Any = None,
 ) -> Figure:
     """Trajectories ``states`` (N, nsamples, n) in the vy-w plane: start points (o), end points (x),
     the equilibrium (star), one direction arrow per trajectory; ``vx_as`` 'colour' colours the
-    lines by vx (state 2), 'axis' draws vy-w-vx in 3-D."""
+    lines by vx (state 2), 'axis' draws vy-w-vx in 3-D.
+
+    With ``fig`` and ``ax`` given (a 2-D axes of ``fig``; 3-D axes for 'axis'), draws into that
+    panel and uses ``title`` as the panel's title (multi-panel figures such as Fig. 6)."""
     from matplotlib.collections import LineCollection
 
     if vx_as not in ("none", "colour", "axis"):
         raise PlotError(f"unknown --vx-as '{vx_as}'; choose one of: none, colour, axis")
     if vx_as != "none" and states.shape[-1] < 3:
         raise PlotError("vx is fixed in the 2-DOF model; --vx-as colour/axis needs --dof 3 or 5")
-    fig = Figure(figsize=(8.0, 6.4), dpi=DPI, layout="constrained")
-    FigureCanvasAgg(fig)
+    panel = ax is not None
+    if fig is None:
+        fig = Figure(figsize=(8.0, 6.4), dpi=DPI, layout="constrained")
+        FigureCanvasAgg(fig)
     vy, w = states[..., 0], states[..., 1]
     last = np.array([_last_finite(tr) for tr in states[..., :2]])
     if vx_as == "axis":
-        ax = fig.add_subplot(projection="3d")
+        ax = ax if panel else fig.add_subplot(projection="3d")
         vx = states[..., 2]
         for i in range(states.shape[0]):
             ax.plot(vy[i], w[i], vx[i], lw=0.7, color="C0", alpha=0.8)
@@ -261,7 +407,7 @@ def phase_figure(
         if ylim:
             ax.set_ylim(*ylim)
     else:
-        ax = fig.add_subplot()
+        ax = ax if panel else fig.add_subplot()
         if vx_as == "colour":
             vx = states[..., 2]
             norm = Normalize(float(np.nanmin(vx)), float(np.nanmax(vx)))
@@ -288,7 +434,10 @@ def phase_figure(
     ax.set_xlabel("lateral velocity vy [m/s]")
     ax.set_ylabel("yaw rate ω [rad/s]")
     ax.legend(loc="upper right", fontsize=8, framealpha=0.85)
-    fig.suptitle(title, fontsize=10)
+    if panel:
+        ax.set_title(title, fontsize=9)
+    else:
+        fig.suptitle(title, fontsize=10)
     return fig
 
 
