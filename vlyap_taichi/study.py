@@ -137,11 +137,16 @@ def region_medians(result: Result, values: np.ndarray) -> dict[str, Any]:
     lab = np.asarray(result["outcome"])
     ok = ~np.asarray(result.failed, bool)
     st, un = ok & (lab == 0), ok & (lab > 0)
+    med_st = _median(values[st])
+    above = float(np.mean(values[un] > med_st)) if un.any() and med_st is not None else None
     return {
-        "median_stable": _median(values[st]),
+        "median_stable": med_st,
         "median_unstable": _median(values[un]),
         "stable_points": int(st.sum()),
         "unstable_points": int(un.sum()),
+        # share of the unstable points whose value lies above the stable region's median (Fig. 14's
+        # "smaller than in a part of the unstable region, but larger than other part")
+        "unstable_above_stable_median_share": above,
     }
 
 
@@ -165,6 +170,7 @@ def run_numbers(rec: RunRecord) -> dict[str, Any]:
         "lle": s["lle"],
         "lsum": s["lsum"],
         "sum_minus_trace_max": s["sum_minus_trace_max"],
+        "lle_negative_share": s["lle_negative_share"],
     }
     if r.meta["model"]["dof"] != 2:
         vxT = np.asarray(r["final_state"])[..., 2]
@@ -334,7 +340,7 @@ class Study:
             nums = {"a": self.phase_numbers(big), "b": self.phase_numbers(small)}
         else:
             pp = self.phase(dof)
-            fig = draw_phase(pp, vx_as="colour", title=f"Fig. {fig_no}: {dof}-DOF {pp.title}")
+            fig = draw_phase(pp, vx_as="colour", title=f"Fig. {fig_no}: {pp.title[0].lower()}{pp.title[1:]}")
             nums = self.phase_numbers(pp)
         return Output(fig_no, self.save(fig, stem), nums)
 
@@ -521,6 +527,7 @@ def _merge_summary(path: Path, new: dict[str, Any]) -> dict[str, Any]:
     if old.get("quick") != new["quick"]:
         return new
     merged = dict(new)
+    merged["earlier_invocations"] = [*old.get("earlier_invocations", []), old.get("last_invocation")]
     merged["runs"] = {**old.get("runs", {}), **new["runs"]}
     merged["figures"] = {**old.get("figures", {}), **new["figures"]}
     return merged
