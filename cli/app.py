@@ -261,6 +261,45 @@ def npz_path(out: Path | None, default: str) -> Path:
     return p
 
 
+def case_settings(
+    dof: int,
+    road: str,
+    vehicle: str,
+    params_file: Path | None,
+    set_: list[str],
+    vx0: float,
+    delta: float,
+    v_eps: float,
+    vy_range: str,
+    w_range: str,
+    nvy: int,
+    nw: int,
+    points: Path | None,
+    t_end: float,
+    dt: float,
+    renorm: int,
+    method: str,
+    log_base: str,
+    initial_frame: str,
+) -> tuple[dict[str, Any], int]:
+    """Validate the options shared by `run` and `converge` (one-line errors, before any compute);
+    returns the keyword arguments of :func:`vlyap_taichi.api.compute` and the number of points."""
+    from vlyap_taichi import api
+
+    vehicle_src, overrides, mp = resolve_params(dof, road, vehicle, params_file, set_, vx0, delta, v_eps)
+    api.parse_log_base(log_base)
+    api.parse_frame(initial_frame)
+    api.get_integrator(method)
+    api.validate_times(t_end, dt, renorm)
+    grid, n_points = build_source(dof, vx0, mp, points, vy_range, w_range, nvy, nw)
+    kwargs = dict(
+        dof=dof, road=road, vehicle=vehicle_src, overrides=overrides, vx0=vx0, delta=delta, v_eps=v_eps,
+        grid=grid, points=points, t_end=t_end, dt=dt, renorm=renorm, method=method, log_base=log_base,
+        initial_frame_kind=initial_frame,
+    )  # fmt: skip
+    return kwargs, n_points
+
+
 def opt_arch() -> Any:
     return typer.Option("cpu", "--arch", help="Taichi backend: cpu, cuda, vulkan or auto (GPU if any, else CPU).")
 
@@ -386,12 +425,10 @@ def run(
     from vlyap_taichi import api, plotting
 
     check_arch(arch, threads)
-    vehicle_src, overrides, mp = resolve_params(dof, road, vehicle, params_file, set_, vx0, delta, v_eps)
-    api.parse_log_base(log_base)
-    api.parse_frame(initial_frame)
-    api.get_integrator(method)
-    api.validate_times(t_end, dt, renorm)
-    grid, n_points = build_source(dof, vx0, mp, points, vy_range, w_range, nvy, nw)
+    case, n_points = case_settings(
+        dof, road, vehicle, params_file, set_, vx0, delta, v_eps, vy_range, w_range, nvy, nw, points, t_end, dt,
+        renorm, method, log_base, initial_frame,
+    )  # fmt: skip
     check_range_option(lle_min, "--lle-min")
     check_range_option(lsum_min, "--lsum-min")
     plotting.check_cmap(cmap)
@@ -410,17 +447,9 @@ def run(
 
     t0 = time.perf_counter()
     try:
-        res = api.compute(
-            dof=dof, road=road, vehicle=vehicle_src, overrides=overrides, vx0=vx0, delta=delta, v_eps=v_eps,
-            grid=grid, points=points, t_end=t_end, dt=dt, renorm=renorm, method=method, log_base=log_base,
-            initial_frame_kind=initial_frame, arch=arch, threads=threads, progress=progress,
-        )  # fmt: skip
+        res = api.compute(**case, arch=arch, threads=threads, progress=progress)
         if check:
-            summary = api.check_sample(
-                res, dof=dof, road=road, vehicle=vehicle_src, overrides=overrides, vx0=vx0, delta=delta,
-                v_eps=v_eps, t_end=t_end, dt=dt, renorm=renorm, method=method, log_base=log_base,
-                initial_frame_kind=initial_frame,
-            )  # fmt: skip
+            summary = api.check_sample(res, **case)
             log(
                 f"vlyap run --check: {summary['n_points']} sampled points at the {summary['factor']}x finer "
                 f"setting: {100 * summary['share_converged']:.1f} % converged (|dLLE| <= {summary['lle_tol']:g}, "

@@ -10,7 +10,7 @@ import typer
 
 from .app import (
     app,
-    build_source,
+    case_settings,
     check_arch,
     check_writable,
     init_backend,
@@ -37,7 +37,6 @@ from .app import (
     opt_vx0,
     opt_vy_range,
     opt_w_range,
-    resolve_params,
 )
 
 
@@ -74,22 +73,16 @@ def converge(
     from vlyap_taichi import api, plotting
 
     check_arch(arch, threads)
-    vehicle_src, overrides, mp = resolve_params(dof, road, vehicle, params_file, set_, vx0, delta, v_eps)
-    api.parse_log_base(log_base)
-    api.parse_frame(initial_frame)
-    api.get_integrator(method)
-    api.validate_times(t_end, dt, renorm)
-    grid, n_points = build_source(dof, vx0, mp, points, vy_range, w_range, nvy, nw)
+    case, n_points = case_settings(
+        dof, road, vehicle, params_file, set_, vx0, delta, v_eps, vy_range, w_range, nvy, nw, points, t_end, dt,
+        renorm, method, log_base, initial_frame,
+    )  # fmt: skip
     out_path = npz_path(out, f"vlyap-converge-{dof}dof-{road}.npz")
     check_writable(out_path)
     init_backend(arch, threads, "converge")
     log(f"vlyap converge: {n_points} points at the chosen and the 4x finer setting ...")
     t0 = time.perf_counter()
-    coarse, _fine, s = api.converge(
-        dof=dof, road=road, vehicle=vehicle_src, overrides=overrides, vx0=vx0, delta=delta, v_eps=v_eps,
-        grid=grid, points=points, t_end=t_end, dt=dt, renorm=renorm, method=method, log_base=log_base,
-        initial_frame_kind=initial_frame, arch=arch, threads=threads,
-    )  # fmt: skip
+    coarse, _fine, s = api.converge(**case, arch=arch, threads=threads)
     coarse.save(out_path)
     fig_path = out_path.with_suffix(".png")
     data = plotting.map_data(coarse, panels=("d_lle", "d_lsum"))
