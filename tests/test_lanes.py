@@ -7,6 +7,7 @@ import pytest
 
 from vlyap_taichi.api import model_params
 from vlyap_taichi.grid import PAPER_GRID, full_states
+from vlyap_taichi.integrators import RK4_RHO
 from vlyap_taichi.lanes import lanes_for
 from vlyap_taichi.lyapunov import LyapunovRun
 from vlyap_taichi.models import VEHICLE_MODELS
@@ -46,3 +47,51 @@ def test_lanes_kernel_equals_one_point_kernel(dof, renorm):
     assert np.allclose(a_snap.spectrum, b_snap.spectrum, rtol=0, atol=1e-11, equal_nan=True)
     assert np.allclose(a_snap.trace_mean, b_snap.trace_mean, rtol=0, atol=1e-11, equal_nan=True)
     assert np.allclose(a_x, b_x, rtol=1e-12, atol=0)
+
+
+@pytest.mark.parametrize("dof,road", [(3, "low"), (5, "high")])
+def test_adaptive_lanes_kernel_equals_one_point_adaptive_kernel(dof, road):
+    """rk4-rho with W points per thread, each lane on its own sub-steps (3-DOF low road: some cars
+    come to rest and sub-step, the rest do not; 5-DOF: every car sub-steps, by different amounts):
+    the same sub-steps, states and diagnostics as the one-point kernel, exponents to 1e-11 (the
+    lanes take one ln per 8 products of norms), also for a point that fails and (3-DOF) one whose
+    sub-step limit is reached, across launches that regroup the points by cost."""
+    model = VEHICLE_MODELS[dof]
+    W = lanes_for(model.n)
+    rng = np.random.default_rng(7)
+    N = 4 * W + 3
+    pts = PAPER_GRID.points()[rng.choice(len(PAPER_GRID.points()), N, replace=False)]
+    mps = [model_params("sedan", road), model_params("sedan", road, delta=0.02)]
+    pvec = np.stack([mp.vector() for mp in mps])
+    case = (np.arange(N) % 2).astype(np.int32)
+    x0 = np.stack([full_states(pts[i : i + 1], model.n, 30.0, mps[case[i]])[0] for i in range(N)])
+    x0[5, 0] = 1e305  # fails (non-finite) at its first step
+    limit = 200
+    if dof == 3:  # a car at rest from the start: its stiff tyre modes (~380 1/s) need 8 sub-steps
+        x0[6] = [0.0, 0.0, 0.3]
+        x0[7] = [0.0, 0.0, 2.0]  # slow: ~2 sub-steps per output step
+        limit = 6
+    integ = dataclasses.replace(RK4_RHO, max_substeps=limit)
+
+    def run(lanes):
+        r = LyapunovRun(model, x0, pvec, case=case, dt=0.01, integrator=integ, lanes=lanes)
+        for k in (30, 45, 25):  # three launches: regrouped by the cost of the previous one
+            r.advance(k)
+        return r.snapshot(), r.state(), r.diagnostics(), r.gs_spectrum()
+
+    a_snap, a_x, a_d, a_gs = run(None)
+    b_snap, b_x, b_d, b_gs = run(False)
+    assert a_snap.status[5] == 1 and a_d["fail_step"][5] == 0
+    assert np.array_equal(a_snap.status, b_snap.status)
+    assert dof == 5 or a_snap.status[6] == 2  # sub-step limit
+    ok = a_snap.status == 0
+    substeps = a_d["rk4_steps"][ok] / a_d["steps_done"][ok]
+    assert substeps.max() > 1.5 and (dof == 5 or substeps.min() == 1.0)  # a real mix
+    for k in ("fail_step", "steps_done", "rk4_steps", "vx_sign_changes"):
+        assert np.array_equal(a_d[k], b_d[k]), k
+    assert np.array_equal(a_d["min_step"], b_d["min_step"])
+    assert np.allclose(a_d["min_abs_vx"], b_d["min_abs_vx"], rtol=1e-12)
+    assert np.allclose(a_x, b_x, rtol=1e-12, atol=0)
+    assert np.allclose(a_snap.spectrum, b_snap.spectrum, rtol=0, atol=1e-11, equal_nan=True)
+    assert np.allclose(a_gs, b_gs, rtol=0, atol=1e-11, equal_nan=True)
+    assert np.allclose(a_snap.trace_mean, b_snap.trace_mean, rtol=0, atol=1e-11, equal_nan=True)

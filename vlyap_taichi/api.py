@@ -153,8 +153,7 @@ def model_info(model: Model, dof: int) -> dict[str, Any]:
 def warm_up(model: Model, integrator: Integrator, n_params: np.ndarray) -> float:
     """Compile (or load from the offline cache) the kernel for this model/method; seconds taken."""
     t0 = time.perf_counter()
-    run = LyapunovRun(model, np.zeros((1, model.n)), n_params, dt=1e-9, integrator=integrator)
-    run.advance(1)
+    LyapunovRun(model, np.zeros((1, model.n)), n_params, dt=1e-9, integrator=integrator).compile()
     return time.perf_counter() - t0
 
 

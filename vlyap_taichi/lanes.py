@@ -1,4 +1,4 @@
-"""The fixed-step Lyapunov kernel with W points per thread in SIMD lanes (issue 8).
+"""The Lyapunov chunk kernels with W points per thread in SIMD lanes (issues 8 and 6).
 
 Layout: the W points of one thread are the columns of every local matrix: states (n, W),
 tangent frames (n*n, W) (row r*n + c holds Q[r, c] of every lane), parameters (n_params, W),
@@ -13,8 +13,11 @@ multiplied and one inline ln taken per LOG_EVERY renormalisations (no libm call 
 the product still pending at the end of a launch kept in ``pend`` (``LyapunovRun`` adds its ln
 in ``snapshot``), so chunked launches give bitwise the same exponents as one launch.
 
-Only the fixed-step RK4 uses lanes; the adaptive method (each point its own sub-steps) keeps the
-one-point kernel.
+The adaptive method (``rk4-rho``) has a lane kernel too, in which every lane chooses its own
+sub-steps and moves through its own output steps (:func:`build_advance_lanes_adaptive`). It
+takes products of norms as well: with an inline ln of every norm in its sub-step loop, LLVM left
+about a third of the loop's arithmetic scalar (counted in the optimised IR: 361 scalar fmul
+against 1), and the 3-DOF kernel ran 1.4x slower than fixed-step RK4 instead of 1.2x.
 """
 
 from collections.abc import Callable
@@ -48,8 +51,19 @@ def lane_sum(terms: ti.template()):
     return acc
 
 
+@ti.func
+def select_rows(mask: ti.template(), A: ti.template(), B: ti.template()):
+    """Row by row, A's lanes where mask is set, else B's (A, B (rows, W), mask (W,))."""
+    return ti.Matrix.rows([ti.select(mask, A[r, :], B[r, :]) for r in ti.static(range(A.n))])
+
+
 def make_rk4_step_lanes(rhs_lanes: Callable[..., Any], n: int, W: int) -> Callable[..., Any]:
-    """A ``ti.func`` ``(X, Q, P, h) -> (X1, Q1, trace_integral)``: one classical RK4 step of W points."""
+    """A ``ti.func`` ``(X, Q, P, h, adaptive, zmax, Sc) -> (X1, Q1, trace_integral, h_used, rq)``:
+    one classical RK4 step of W points. ``h`` is a scalar [s] (fixed step) or, with ``adaptive``
+    (static), each lane's remaining time in its output step (W,): each lane then takes
+    h / ceil(h * rho / zmax) where h * rho > zmax, rho being the energy-scaled spectral-radius
+    bound of :func:`spectral_bound_lanes` at its start state (scalings Sc), and ``rq`` (n, W) are
+    the start frame's Rayleigh quotients q_j^T J q_j, as the one-point adaptive step computes."""
     nn = n * n
 
     @ti.func
@@ -64,28 +78,64 @@ def make_rk4_step_lanes(rhs_lanes: Callable[..., Any], n: int, W: int) -> Callab
         )
 
     @ti.func
-    def rk4_step_lanes(X: ti.template(), Q: ti.template(), P: ti.template(), h: ti.f64):
+    def spectral_bound_lanes(JJ: ti.template(), Sc: ti.template()):
+        """min(||S J S^-1||_inf, ||S J S^-1||_1) [1/s] per lane; Sc[r*n + c] = s_r / s_c."""
+        A = [ti.abs(JJ[k, :]) * Sc[k, :] for k in ti.static(range(nn))]
+        rmax = lane_sum([A[c] for c in ti.static(range(n))])
+        cmax = lane_sum([A[r * n] for r in ti.static(range(n))])
+        for k in ti.static(range(1, n)):
+            row = lane_sum([A[k * n + c] for c in ti.static(range(n))])
+            col = lane_sum([A[r * n + k] for r in ti.static(range(n))])
+            rmax = ti.select(row > rmax, row, rmax)  # select, not ti.max: measured faster here
+            cmax = ti.select(col > cmax, col, cmax)
+        return ti.select(cmax < rmax, cmax, rmax)
+
+    @ti.func
+    def axpy_rows(Y: ti.template(), c: ti.template(), F: ti.template()):
+        """Y + c F row by row, c a scalar or one value per lane."""
+        return ti.Matrix.rows([Y[r, :] + c * F[r, :] for r in ti.static(range(Y.n))])
+
+    @ti.func
+    def rk4_step_lanes(
+        X: ti.template(),
+        Q: ti.template(),
+        P: ti.template(),
+        h: ti.template(),
+        adaptive: ti.template(),
+        zmax: ti.f64,
+        Sc: ti.template(),
+    ):
         """One RK4 step [s] of x' = f(x), Q' = J(x) Q for W lanes; four (f, J) evaluations."""
         Xs = X
         Qs = Q
         dX = ti.Matrix.zero(ti.f64, n, W)
         dQ = ti.Matrix.zero(ti.f64, nn, W)
         tr = ti.Vector.zero(ti.f64, W)
+        hh = h
+        rq = ti.Matrix.zero(ti.f64, n, W)
         for stage in range(4):
             F, JJ = rhs_lanes(Xs, P)
             K = tangent_product(JJ, Qs)
+            if ti.static(adaptive):
+                if stage == 0:
+                    rho = spectral_bound_lanes(JJ, Sc)
+                    over = rho * h > zmax  # equal sub-steps that land on the end of the output step
+                    hh = ti.select(over, h / ti.ceil(rho * h / zmax), h)
+                    for j in ti.static(range(n)):
+                        for r in ti.static(range(n)):
+                            rq[j, :] += Q[r * n + j, :] * K[r * n + j, :]
             wgt = 1.0 / 6.0
             if stage == 1 or stage == 2:
                 wgt = 1.0 / 3.0
             dX += wgt * F
             dQ += wgt * K
             tr += wgt * lane_sum([JJ[r * n + r, :] for r in ti.static(range(n))])
-            c = 0.5 * h
+            c = 0.5 * hh
             if stage >= 2:
-                c = h
-            Xs = X + c * F
-            Qs = Q + c * K
-        return X + h * dX, Q + h * dQ, h * tr
+                c = hh
+            Xs = axpy_rows(X, c, F)
+            Qs = axpy_rows(Q, c, K)
+        return axpy_rows(X, hh, dX), axpy_rows(Q, hh, dQ), hh * tr, hh, rq
 
     return rk4_step_lanes
 
@@ -116,9 +166,8 @@ def make_gram_schmidt_lanes(n: int, W: int) -> Callable[..., Any]:
 
 
 def build_advance_lanes(model: Any, W: int) -> Any:
-    """The chunk kernel of :func:`vlyap_taichi.lyapunov.advance_kernel` for the fixed-step RK4, W
-    points per thread: the one-point kernel's arguments plus ``pend`` (N, n), the products of
-    Gram-Schmidt norms not yet in ``acc`` (1 initially; ln(pend) belongs to the exponents)."""
+    """The fixed-step RK4 chunk kernel (``rk4``), W points per thread; the Gram-Schmidt logs go to
+    ``acc`` (every ``renorm`` steps, one ln per LOG_EVERY products, the rest pending in ``pend``)."""
     n = model.n
     nn = n * n
     P = model.n_params
@@ -132,6 +181,8 @@ def build_advance_lanes(model: Any, W: int) -> Any:
         x: ti.types.ndarray(dtype=ti.f64, ndim=2),
         Q: ti.types.ndarray(dtype=ti.f64, ndim=3),
         acc: ti.types.ndarray(dtype=ti.f64, ndim=2),
+        acc_gs: ti.types.ndarray(dtype=ti.f64, ndim=2),
+        zcol: ti.types.ndarray(dtype=ti.f64, ndim=2),
         trace: ti.types.ndarray(dtype=ti.f64, ndim=1),
         status: ti.types.ndarray(dtype=ti.i32, ndim=1),
         fail_step: ti.types.ndarray(dtype=ti.i32, ndim=1),
@@ -140,6 +191,7 @@ def build_advance_lanes(model: Any, W: int) -> Any:
         diag_i: ti.types.ndarray(dtype=ti.i64, ndim=2),
         params: ti.types.ndarray(dtype=ti.f64, ndim=2),
         case: ti.types.ndarray(dtype=ti.i32, ndim=1),
+        idx: ti.types.ndarray(dtype=ti.i32, ndim=1),
         step0: ti.i32,
         nsteps: ti.i32,
         dt: ti.f64,
@@ -148,30 +200,30 @@ def build_advance_lanes(model: Any, W: int) -> Any:
         max_sub: ti.i32,
         pend: ti.types.ndarray(dtype=ti.f64, ndim=2),
     ):
-        N = x.shape[0]
+        M = idx.shape[0]
         ti.loop_config(block_dim=1)
-        for t in range((N + W - 1) // W):
-            idx = ti.Vector([ti.min(t * W + lane, N - 1) for lane in ti.static(range(W))], ti.i32)
-            alive = ti.Vector([status[idx[lane]] == 0 and t * W + lane < N for lane in ti.static(range(W))], ti.i32)
+        for t in range((M + W - 1) // W):
+            pt = ti.Vector([idx[ti.min(t * W + lane, M - 1)] for lane in ti.static(range(W))], ti.i32)
+            alive = ti.Vector([status[pt[lane]] == 0 and t * W + lane < M for lane in ti.static(range(W))], ti.i32)
             if alive.sum() > 0:
                 Pm = ti.Matrix(
-                    [[params[case[idx[lane]], k] for lane in ti.static(range(W))] for k in ti.static(range(P))]
+                    [[params[case[pt[lane]], k] for lane in ti.static(range(W))] for k in ti.static(range(P))]
                 )
-                X = ti.Matrix([[x[idx[lane], a] for lane in ti.static(range(W))] for a in ti.static(range(n))])
+                X = ti.Matrix([[x[pt[lane], a] for lane in ti.static(range(W))] for a in ti.static(range(n))])
                 Qm = ti.Matrix(
-                    [[Q[idx[lane], r // n, r % n] for lane in ti.static(range(W))] for r in ti.static(range(nn))]
+                    [[Q[pt[lane], r // n, r % n] for lane in ti.static(range(W))] for r in ti.static(range(nn))]
                 )
-                lg = ti.Matrix([[acc[idx[lane], a] for lane in ti.static(range(W))] for a in ti.static(range(n))])
-                prod = ti.Matrix([[pend[idx[lane], a] for lane in ti.static(range(W))] for a in ti.static(range(n))])
-                tr = ti.Vector([trace[idx[lane]] for lane in ti.static(range(W))])
-                vmin = ti.Vector([diag_f[idx[lane], 0] for lane in ti.static(range(W))])
-                hmin = ti.Vector([diag_f[idx[lane], 1] for lane in ti.static(range(W))])
-                flips = ti.Vector([diag_i[idx[lane], 0] for lane in ti.static(range(W))], ti.i64)
-                nrk = ti.Vector([diag_i[idx[lane], 1] for lane in ti.static(range(W))], ti.i64)
+                lg = ti.Matrix([[acc[pt[lane], a] for lane in ti.static(range(W))] for a in ti.static(range(n))])
+                prod = ti.Matrix([[pend[pt[lane], a] for lane in ti.static(range(W))] for a in ti.static(range(n))])
+                tr = ti.Vector([trace[pt[lane]] for lane in ti.static(range(W))])
+                vmin = ti.Vector([diag_f[pt[lane], 0] for lane in ti.static(range(W))])
+                hmin = ti.Vector([diag_f[pt[lane], 1] for lane in ti.static(range(W))])
+                flips = ti.Vector([diag_i[pt[lane], 0] for lane in ti.static(range(W))], ti.i64)
+                nrk = ti.Vector([diag_i[pt[lane], 1] for lane in ti.static(range(W))], ti.i64)
                 failed_at = ti.Vector([-1 for _ in ti.static(range(W))], ti.i32)
                 done = ti.Vector.zero(ti.i32, W)
                 for s in range(nsteps):
-                    X1, Q1, dtr = step(X, Qm, Pm, dt)
+                    X1, Q1, dtr, _h, _rq = step(X, Qm, Pm, dt, False, zmax, Qm)
                     ok = alive
                     for a in ti.static(range(n)):
                         ok &= ti.abs(X1[a, :]) <= big
@@ -211,8 +263,8 @@ def build_advance_lanes(model: Any, W: int) -> Any:
                     if alive.sum() == 0:
                         break
                 for lane in ti.static(range(W)):
-                    if t * W + lane < N and status[idx[lane]] == 0:
-                        i = idx[lane]
+                    if t * W + lane < M and status[pt[lane]] == 0:
+                        i = pt[lane]
                         for a in ti.static(range(n)):
                             x[i, a] = X[a, lane]
                             acc[i, a] = lg[a, lane]
@@ -230,3 +282,158 @@ def build_advance_lanes(model: Any, W: int) -> Any:
                             fail_step[i] = failed_at[lane]
 
     return advance_lanes
+
+
+def build_advance_lanes_adaptive(model: Any, W: int) -> Any:
+    """The ``rk4-rho`` chunk kernel, W points per thread, each lane stepping on its own: per
+    iteration every running lane takes one RK4 sub-step of its own size (h * rho <= zmax inside
+    its current output step, chosen as the one-point kernel chooses it), re-orthonormalises,
+    multiplies its norms into a product whose ln goes to ``acc_gs`` once per LOG_EVERY
+    iterations (and at the end of the launch), and adds the continuous-QR trapezoid to ``acc``; a
+    lane that completes an output step goes straight on to its next one. So each point takes the
+    sub-steps of the one-point adaptive kernel whatever its lane-mates do (its exponents equal
+    that kernel's up to the rounding of ln of products against sums of ln); a thread costs the
+    largest number of sub-steps among its lanes, so the driver groups points of similar cost.
+    Status, fail step and diagnostics as in the one-point kernel."""
+    n = model.n
+    nn = n * n
+    P = model.n_params
+    vi = model.speed_index
+    step = make_rk4_step_lanes(model.rhs_jac_lanes, n, W)
+    gram_schmidt = make_gram_schmidt_lanes(n, W)
+    inertia = model.inertia
+    has_inertia = inertia is not None
+    big = 1e300
+
+    @ti.kernel
+    def advance_lanes_adaptive(
+        x: ti.types.ndarray(dtype=ti.f64, ndim=2),
+        Q: ti.types.ndarray(dtype=ti.f64, ndim=3),
+        acc: ti.types.ndarray(dtype=ti.f64, ndim=2),
+        acc_gs: ti.types.ndarray(dtype=ti.f64, ndim=2),
+        zcol: ti.types.ndarray(dtype=ti.f64, ndim=2),
+        trace: ti.types.ndarray(dtype=ti.f64, ndim=1),
+        status: ti.types.ndarray(dtype=ti.i32, ndim=1),
+        fail_step: ti.types.ndarray(dtype=ti.i32, ndim=1),
+        steps_done: ti.types.ndarray(dtype=ti.i32, ndim=1),
+        diag_f: ti.types.ndarray(dtype=ti.f64, ndim=2),
+        diag_i: ti.types.ndarray(dtype=ti.i64, ndim=2),
+        params: ti.types.ndarray(dtype=ti.f64, ndim=2),
+        case: ti.types.ndarray(dtype=ti.i32, ndim=1),
+        idx: ti.types.ndarray(dtype=ti.i32, ndim=1),
+        step0: ti.i32,
+        nsteps: ti.i32,
+        dt: ti.f64,
+        renorm: ti.i32,
+        zmax: ti.f64,
+        max_sub: ti.i32,
+        pend: ti.types.ndarray(dtype=ti.f64, ndim=2),
+    ):
+        M = idx.shape[0]
+        target = step0 + nsteps
+        ti.loop_config(block_dim=1)
+        for t in range((M + W - 1) // W):
+            pt = ti.Vector([idx[ti.min(t * W + lane, M - 1)] for lane in ti.static(range(W))], ti.i32)
+            alive = ti.Vector([status[pt[lane]] == 0 and t * W + lane < M for lane in ti.static(range(W))], ti.i32)
+            if alive.sum() > 0:
+                Pm = ti.Matrix(
+                    [[params[case[pt[lane]], k] for lane in ti.static(range(W))] for k in ti.static(range(P))]
+                )
+                Sc = ti.Matrix.one(ti.f64, nn, W)  # energy scaling s_r / s_c of the spectral bound
+                if ti.static(has_inertia):
+                    for lane in ti.static(range(W)):
+                        sq = ti.sqrt(inertia(ti.Vector([Pm[k, lane] for k in ti.static(range(P))], ti.f64)))
+                        for k in ti.static(range(nn)):
+                            Sc[k, lane] = sq[k // n] / sq[k % n]
+                X = ti.Matrix([[x[pt[lane], a] for lane in ti.static(range(W))] for a in ti.static(range(n))])
+                Qm = ti.Matrix(
+                    [[Q[pt[lane], r // n, r % n] for lane in ti.static(range(W))] for r in ti.static(range(nn))]
+                )
+                quad = ti.Matrix([[acc[pt[lane], a] for lane in ti.static(range(W))] for a in ti.static(range(n))])
+                lg = ti.Matrix([[acc_gs[pt[lane], a] for lane in ti.static(range(W))] for a in ti.static(range(n))])
+                zc = ti.Matrix([[zcol[pt[lane], a] for lane in ti.static(range(W))] for a in ti.static(range(n))])
+                tr = ti.Vector([trace[pt[lane]] for lane in ti.static(range(W))])
+                vmin = ti.Vector([diag_f[pt[lane], 0] for lane in ti.static(range(W))])
+                hmin = ti.Vector([diag_f[pt[lane], 1] for lane in ti.static(range(W))])
+                hprev = ti.Vector([diag_f[pt[lane], 2] for lane in ti.static(range(W))])
+                flips = ti.Vector([diag_i[pt[lane], 0] for lane in ti.static(range(W))], ti.i64)
+                nrk = ti.Vector([diag_i[pt[lane], 1] for lane in ti.static(range(W))], ti.i64)
+                pos = ti.Vector([steps_done[pt[lane]] for lane in ti.static(range(W))], ti.i32)
+                st = ti.Vector.zero(ti.i32, W)
+                failed_at = ti.Vector([-1 for _ in ti.static(range(W))], ti.i32)
+                done = ti.Vector.zero(ti.i32, W)
+                nsub = ti.Vector.zero(ti.i32, W)
+                t_rem = ti.Vector([dt for _ in ti.static(range(W))], ti.f64)
+                active = alive & (pos < target)
+                prod = ti.Matrix.one(ti.f64, n, W)  # products of norms, ln every LOG_EVERY iterations
+                it = 0
+                while active.sum() > 0:
+                    it += 1
+                    X1, Q1, dtr, h, rq = step(X, Qm, Pm, t_rem, True, zmax, Sc)
+                    Qn, nrm = gram_schmidt(Q1)
+                    ok = active
+                    for a in ti.static(range(n)):
+                        ok &= (ti.abs(X1[a, :]) <= big) & (nrm[a, :] > 0.0) & (nrm[a, :] <= _DBL_MAX)
+                    nsub += active
+                    over = ok & (nsub > max_sub)
+                    adv = ok & (over == 0)
+                    st = ti.select(active & (ok == 0), 1, ti.select(over, 2, st))
+                    failed_at = ti.select(active & (adv == 0), pos, failed_at)
+                    if ti.static(vi >= 0):
+                        flips += ti.cast(adv & ((X1[vi, :] >= 0.0) != (X[vi, :] >= 0.0)), ti.i64)
+                    # continuous-QR exponents: trapezoid of q_j^T J q_j over the sub-step boundaries
+                    wq = 0.5 * (hprev + h)
+                    zq = ti.abs(rq) * ti.Matrix.rows([h for _ in ti.static(range(n))])  # |rq_j| h
+                    quad = select_rows(adv, quad + ti.Matrix.rows([wq for _ in ti.static(range(n))]) * rq, quad)
+                    zc = select_rows(adv, ti.max(zc, zq), zc)
+                    # one ln per LOG_EVERY products of norms (by the thread's iteration count), first
+                    # whenever a factor or a product of an advancing lane leaves [_SAFE_LO, _SAFE_HI]
+                    early = False
+                    for a in ti.static(range(n)):
+                        f, q = nrm[a, :], prod[a, :]
+                        early |= (adv & ((f < _SAFE_LO) | (f > _SAFE_HI) | (q < _SAFE_LO) | (q > _SAFE_HI))).sum() > 0
+                    if early:
+                        lg += log(prod)
+                        prod = ti.Matrix.one(ti.f64, n, W)
+                    prod = select_rows(adv, prod * nrm, prod)
+                    if it % LOG_EVERY == 0:
+                        lg += log(prod)
+                        prod = ti.Matrix.one(ti.f64, n, W)
+                    hprev = ti.select(adv, h, hprev)
+                    X = select_rows(adv, X1, X)
+                    Qm = select_rows(adv, Qn, Qm)
+                    tr = ti.select(adv, tr + dtr, tr)
+                    hmin = ti.select(adv, ti.min(hmin, h), hmin)
+                    nrk += ti.cast(adv, ti.i64)
+                    if ti.static(vi >= 0):
+                        vmin = ti.select(adv, ti.min(vmin, ti.abs(X[vi, :])), vmin)
+                    t_rem = ti.select(adv, t_rem - h, t_rem)
+                    fin = adv & (t_rem <= 1e-12 * dt)  # this lane's output step is complete
+                    pos += fin
+                    done += fin
+                    nsub = ti.select(fin, 0, nsub)
+                    t_rem = ti.select(fin, dt, t_rem)
+                    active = adv & (pos < target)
+                lg += log(prod)
+                for lane in ti.static(range(W)):
+                    if t * W + lane < M and status[pt[lane]] == 0:
+                        i = pt[lane]
+                        for a in ti.static(range(n)):
+                            x[i, a] = X[a, lane]
+                            acc[i, a] = quad[a, lane]
+                            acc_gs[i, a] = lg[a, lane]
+                            zcol[i, a] = zc[a, lane]
+                        for r in ti.static(range(nn)):
+                            Q[i, r // n, r % n] = Qm[r, lane]
+                        trace[i] = tr[lane]
+                        steps_done[i] += done[lane]
+                        diag_f[i, 0] = vmin[lane]
+                        diag_f[i, 1] = hmin[lane]
+                        diag_f[i, 2] = hprev[lane]
+                        diag_i[i, 0] = flips[lane]
+                        diag_i[i, 1] = nrk[lane]
+                        if st[lane] != 0:
+                            status[i] = st[lane]
+                            fail_step[i] = failed_at[lane]
+
+    return advance_lanes_adaptive

@@ -22,7 +22,7 @@ import taichi as ti
 
 from . import backend
 from .integrators import RK4, Integrator, make_rk4_step
-from .lanes import build_advance_lanes, lanes_for
+from .lanes import build_advance_lanes, build_advance_lanes_adaptive, lanes_for
 from .models.base import Model
 
 STATUS_OK = 0
@@ -37,6 +37,11 @@ STATUS_TEXT = {
 #: the adaptive method reports a direction's exponent from the Gram-Schmidt logs where RK4
 #: resolved it (max |q_j^T J q_j| * h <= Z_RESOLVED along the run), else from the quadrature
 Z_RESOLVED = 0.25
+
+#: adaptive lane kernel: launches of at most this many output steps, the points regrouped by the
+#: sub-steps each took in the previous one (lane-mates of similar cost; measured: 98 % of the lane
+#: slots busy on the 3-DOF low-road grid, against 92 % when regrouped every 500 steps)
+REGROUP_STEPS = 100
 
 #: float diagnostics per point: min |vx| [m/s], smallest step [s]
 DIAG_F = ("min_abs_vx", "min_step")
@@ -99,15 +104,18 @@ def _build_advance(model: Model, adaptive: bool) -> Any:
         diag_i: ti.types.ndarray(dtype=ti.i64, ndim=2),
         params: ti.types.ndarray(dtype=ti.f64, ndim=2),
         case: ti.types.ndarray(dtype=ti.i32, ndim=1),
+        idx: ti.types.ndarray(dtype=ti.i32, ndim=1),
         step0: ti.i32,
         nsteps: ti.i32,
         dt: ti.f64,
         renorm: ti.i32,
         zmax: ti.f64,
         max_sub: ti.i32,
+        pend: ti.types.ndarray(dtype=ti.f64, ndim=2),
     ):
         ti.loop_config(block_dim=8)
-        for i in range(x.shape[0]):
+        for t in range(idx.shape[0]):
+            i = idx[t]
             if status[i] == 0:
                 c = case[i]
                 p = ti.Vector([params[c, k] for k in ti.static(range(P))], ti.f64)
@@ -235,19 +243,20 @@ def _build_rayleigh(model: Model) -> Any:
     return rayleigh
 
 
-def uses_lanes(model: Model, integrator: Integrator) -> bool:
-    """Whether the chunk kernel is the lane kernel of :mod:`vlyap_taichi.lanes` (fixed-step RK4 of
-    a model with a lane form), which takes one more argument: the pending norm products."""
-    return not integrator.adaptive and model.rhs_jac_lanes is not None
+def uses_lanes(model: Model) -> bool:
+    """Whether the model has a lane form: then a lane kernel of :mod:`vlyap_taichi.lanes`
+    advances the points (several per thread), for both methods."""
+    return model.rhs_jac_lanes is not None
 
 
-def advance_kernel(model: Model, integrator: Integrator) -> Any:
-    """The compiled (cached) chunk kernel for a model and a method (fixed-step RK4 of a model
-    with a lane form: several points per thread, :mod:`vlyap_taichi.lanes`)."""
-    key = (id(model), model.name, integrator.adaptive)
+def advance_kernel(model: Model, integrator: Integrator, lanes: bool = False) -> Any:
+    """The compiled (cached) chunk kernel for a model and a method: the one-point kernel, or with
+    ``lanes`` the lane kernel of that method (several points per thread)."""
+    key = (id(model), model.name, integrator.adaptive, lanes)
     if key not in _KERNELS:
-        if uses_lanes(model, integrator):
-            _KERNELS[key] = build_advance_lanes(model, lanes_for(model.n))
+        if lanes:
+            build = build_advance_lanes_adaptive if integrator.adaptive else build_advance_lanes
+            _KERNELS[key] = build(model, lanes_for(model.n))
         else:
             _KERNELS[key] = _build_advance(model, integrator.adaptive)
     return _KERNELS[key]
@@ -300,6 +309,9 @@ class LyapunovRun:
     integrator: Integrator = RK4
     frame: np.ndarray | None = None
     log_base: float = math.e
+    #: use the lane kernel (None: wherever the model has a lane form); False forces one point per
+    #: thread throughout (the reference the lane kernels are tested against)
+    lanes: bool | None = None
     steps: int = field(default=0, init=False)
     kernel_seconds: float = field(default=0.0, init=False)
 
@@ -322,7 +334,9 @@ class LyapunovRun:
             raise ValueError(f"renorm must be >= 1, got {self.renorm}")
         frame = initial_frame(n, N) if self.frame is None else np.ascontiguousarray(self.frame, np.float64)
         self.N = N
-        self._kernel = advance_kernel(self.model, self.integrator)
+        self._lanes = uses_lanes(self.model) if self.lanes is None else bool(self.lanes and uses_lanes(self.model))
+        self._kernel = advance_kernel(self.model, self.integrator, self._lanes)
+        self._order: np.ndarray | None = None  # adaptive lanes: points sorted by their last chunk's cost
 
         def nd(dtype: Any, shape: tuple[int, ...], init: np.ndarray | float) -> Any:
             np_dtype = {ti.f64: np.float64, ti.i32: np.int32, ti.i64: np.int64}[dtype]
@@ -345,13 +359,35 @@ class LyapunovRun:
         self._diag_i = nd(ti.i64, (N, 2), 0)
         self._params = nd(ti.f64, params.shape, params)
         self._case = nd(ti.i32, (N,), case)
-        self._lanes = uses_lanes(self.model, self.integrator)
-        self._pend = nd(ti.f64, (N, n), 1.0) if self._lanes else None  # norm products not yet in acc
+        self._pend = nd(ti.f64, (N, n), 1.0)  # fixed-step lanes: products of GS norms whose ln is not yet summed
 
     @property
     def t(self) -> float:
         """Simulated time reached [s]."""
         return self.steps * self.dt
+
+    def _launch(self, idx: np.ndarray, nsteps: int) -> None:
+        ids = ti.ndarray(ti.i32, (max(len(idx), 1),))
+        ids.from_numpy(np.ascontiguousarray(idx if len(idx) else [0], np.int32))
+        self._kernel(
+            self._x, self._Q, self._acc, self._acc_gs, self._zcol, self._trace, self._status, self._fail,
+            self._done, self._diag_f, self._diag_i, self._params, self._case, ids,
+            self.steps, nsteps, self.dt, self.renorm, self.integrator.zmax, self.integrator.max_substeps,
+            self._pend,
+        )  # fmt: skip
+
+    def _live(self) -> np.ndarray:
+        """Indices of the points still running, in the order the kernel should group them: for the
+        adaptive lane kernel sorted by the sub-steps each took in the previous chunk, so that
+        lane-mates cost alike (a thread runs as long as its slowest lane; results do not depend
+        on the grouping)."""
+        live = np.flatnonzero(self._status.to_numpy() == STATUS_OK).astype(np.int32)
+        if self._lanes and self.integrator.adaptive:
+            nrk = self._diag_i.to_numpy()[:, 1]
+            if self._order is not None:
+                live = live[np.argsort((nrk - self._order)[live], kind="stable")]
+            self._order = nrk
+        return live
 
     def advance(self, nsteps: int) -> None:
         """Integrate every live point by ``nsteps`` output steps of ``dt``."""
@@ -359,24 +395,27 @@ class LyapunovRun:
             self.steps += max(nsteps, 0)
             return
         t0 = time.perf_counter()
-        # the lane kernel (fixed step) has no adaptive-only arrays (acc_gs, zcol) but pending products
-        extra = () if self._lanes else (self._acc_gs, self._zcol)
-        self._kernel(
-            self._x, self._Q, self._acc, *extra, self._trace, self._status, self._fail, self._done,
-            self._diag_f, self._diag_i, self._params, self._case,
-            self.steps, nsteps, self.dt, self.renorm, self.integrator.zmax, self.integrator.max_substeps,
-            *((self._pend,) if self._lanes else ()),
-        )  # fmt: skip
+        # the adaptive lane kernel regroups the points by cost every REGROUP_STEPS output steps
+        span = REGROUP_STEPS if self._lanes and self.integrator.adaptive else nsteps
+        for k0 in range(0, nsteps, span):
+            idx = self._live()
+            if len(idx):
+                self._launch(idx, min(span, nsteps - k0))
+            self.steps += min(span, nsteps - k0)
         ti.sync()
         self.kernel_seconds += time.perf_counter() - t0
-        self.steps += nsteps
+
+    def compile(self) -> None:
+        """Compile (or load from the offline cache) this run's kernel; advances nothing."""
+        self._launch(np.arange(self.N, dtype=np.int32), 0)
+        ti.sync()
 
     def snapshot(self) -> Snapshot:
         """Exponents of every point at the current time (NaN where the point failed)."""
         status = self._status.to_numpy()
         T = self.steps * self.dt
         acc = self._acc.to_numpy()
-        if self._lanes:
+        if self._lanes and not self.integrator.adaptive:
             acc = acc + np.log(self._pend.to_numpy())
         if self.integrator.adaptive:
             # per column: the discrete Gram-Schmidt logs where RK4 resolved that direction
@@ -389,7 +428,7 @@ class LyapunovRun:
             _KERNELS[key](self._x, self._Q, self._params, self._case, rq)
             acc = acc + 0.5 * self._diag_f.to_numpy()[:, 2:3] * rq
             resolved = self._zcol.to_numpy() <= Z_RESOLVED
-            logs = np.where(resolved, self._acc_gs.to_numpy(), acc)
+            logs = np.where(resolved, self._gs_logs(), acc)
         elif self.renorm == 1:
             logs = acc
         else:
@@ -403,11 +442,15 @@ class LyapunovRun:
         trm = np.where(bad, np.nan, trm)
         return Snapshot(T, spec, trm, status)
 
+    def _gs_logs(self) -> np.ndarray:
+        """Adaptive method: the summed ln of the Gram-Schmidt norms."""
+        return self._acc_gs.to_numpy()
+
     def gs_spectrum(self) -> np.ndarray:
         """Adaptive method only: the exponents from the Gram-Schmidt log norms (the discrete-QR
         estimate), for comparison with the continuous-QR quadrature that the method reports."""
         T = self.steps * self.dt
-        spec = -np.sort(-self._acc_gs.to_numpy() / T / math.log(self.log_base), axis=1)
+        spec = -np.sort(-self._gs_logs() / T / math.log(self.log_base), axis=1)
         spec[self._status.to_numpy() != STATUS_OK] = np.nan
         return spec
 
