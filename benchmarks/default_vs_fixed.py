@@ -1,0 +1,95 @@
+"""Cost of the default method (``rk4-rho``) against fixed-step RK4 on the paper grid (issue 6).
+
+    python benchmarks/default_vs_fixed.py                        # 2- and 3-DOF, both roads, T = 100 s
+    python benchmarks/default_vs_fixed.py --cases 5:low --reps 1 --json out.json
+
+For each case both methods run in this one process, alternating (rk4, default, rk4, default, ...)
+so that machine noise hits both alike; the kernel time of each run (``meta.timings.kernel_s``,
+compile excluded) is recorded and the ratio of the medians reported, with the sub-steps the
+default method took (relative to the fixed steps) and the points that needed sub-steps.
+``--smoke`` is a few-second run on a tiny grid.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+
+import vlyap_taichi as vl
+from vlyap_taichi import backend
+from vlyap_taichi.api import DEFAULT_METHOD
+from vlyap_taichi.grid import PAPER_GRID, Grid
+
+
+def one_case(dof: int, road: str, grid: Grid, t_end: float, reps: int) -> dict:
+    times: dict[str, list[float]] = {"rk4": [], DEFAULT_METHOD: []}
+    steps = None
+    for _ in range(reps):
+        for method in times:
+            r = vl.compute(dof=dof, road=road, grid=grid, t_end=t_end, method=method)
+            times[method].append(r.meta["timings"]["kernel_s"])
+            if method == DEFAULT_METHOD:
+                steps = r["rk4_steps"].ravel()
+                substepped = int((r["min_step"] < r.meta["dt"]).sum())
+                failed = int(r.meta["n_failed"])
+    fixed = grid.nvy * grid.nw * round(t_end / 0.01)
+    med = {m: float(np.median(v)) for m, v in times.items()}
+    return {
+        "dof": dof,
+        "road": road,
+        "points": grid.nvy * grid.nw,
+        "t_end": t_end,
+        "kernel_s": times,
+        "median_s": med,
+        "ratio": med[DEFAULT_METHOD] / med["rk4"],
+        "substeps_over_fixed": float(steps.sum() / fixed),
+        "points_substepped": substepped,
+        "n_failed_default": failed,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--cases", default="2:high,2:low,3:high,3:low", help="comma list of DOF:ROAD")
+    ap.add_argument("--t-end", type=float, default=100.0)
+    ap.add_argument("--reps", type=int, default=2, help="runs of each method per case (alternating)")
+    ap.add_argument("--threads", default="all", help="CPU threads ('all' = every core)")
+    ap.add_argument("--json", default=None, help="write the results here")
+    ap.add_argument("--smoke", action="store_true", help="tiny grid and horizon: a few seconds")
+    a = ap.parse_args(argv)
+    backend.init("cpu", None if a.threads == "all" else int(a.threads))
+    grid, t_end, reps = PAPER_GRID, a.t_end, a.reps
+    if a.smoke:
+        grid, t_end, reps = Grid(nvy=4, nw=3), 1.0, 1
+    rows = []
+    for spec in a.cases.split(","):
+        dof, road = spec.split(":")
+        t0 = time.perf_counter()
+        row = one_case(int(dof), road, grid, t_end, reps)
+        row["wall_s"] = time.perf_counter() - t0
+        rows.append(row)
+        print(
+            f"{dof}-DOF {road:4s}: rk4 {row['median_s']['rk4']:7.2f} s  {DEFAULT_METHOD} "
+            f"{row['median_s'][DEFAULT_METHOD]:7.2f} s  ratio {row['ratio']:.2f}  sub-steps/fixed "
+            f"{row['substeps_over_fixed']:.2f}  points sub-stepped {row['points_substepped']}",
+            flush=True,
+        )
+    doc = {
+        "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        "machine": {"cpu": platform.processor(), "cores": os.cpu_count(), "python": platform.python_version()},
+        "settings": vars(a) | {"grid": [grid.nvy, grid.nw], "default_method": DEFAULT_METHOD},
+        "rows": rows,
+    }
+    if a.json:
+        Path(a.json).write_text(json.dumps(doc, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
