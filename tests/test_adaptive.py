@@ -1,5 +1,7 @@
 """Issue 6: the default method (rk4-rho) resolves stiff modes; fixed RK4 at a coarse step does not."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -70,3 +72,17 @@ def test_default_method_costs_nothing_extra_in_normal_driving(method):
     """At 30 m/s the 3-DOF model is not stiff: rk4-rho takes exactly the fixed steps."""
     r = compute(dof=3, points=np.array([[0.5, 0.05]]), t_end=10.0, method=method)
     assert r["rk4_steps"][0] == 1000
+
+
+def test_low_speed_floor_makes_a_spinning_3dof_car_converge():
+    """3-DOF low road, paper grid point (-3.25, -0.6): the car spins through vx = 0 three times
+    (where eq. 7's sgn(vx) makes f jump) with tyres saturated, so the spectral bound alone lets it
+    take whole output steps there and lambda_1(T) moves by ~4e-3 1/s between the setting and the 4x
+    finer one; with the low-speed floor (rho >= rho_slow while |vx| < v_slow) by <= 1e-3."""
+    pt = np.array([[-3.25, -0.6]])
+    no_floor = dataclasses.replace(RK4_RHO, v_slow=0.0)
+    bare, _, _ = converge(dof=3, road="low", points=pt, method=no_floor)
+    floored, _, _ = converge(dof=3, road="low", points=pt)
+    assert bare["vx_sign_changes"][0] >= 2 and bare["status"][0] == 0
+    assert abs(bare["d_lle"][0]) > 2e-3
+    assert abs(floored["d_lle"][0]) <= 1e-3 and floored["d_lsum_rel"][0] <= 1e-4

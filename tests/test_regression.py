@@ -19,15 +19,18 @@ import pytest
 
 import vlyap_taichi as vl
 from vlyap_taichi.grid import Grid
+from vlyap_taichi.integrators import RK4, Integrator
 
 REF = json.loads((Path(__file__).parent / "data" / "unoptimised_reference.json").read_text())
+#: the methods as they were defined when the reference was made (rk4-rho then: zmax 0.5, no low-speed floor)
+METHODS = {"rk4": RK4, "rk4-rho": Integrator("rk4-rho", 0.5)}
 GRID = Grid(tuple(REF["grid"]["vy_range"]), tuple(REF["grid"]["w_range"]), REF["grid"]["nvy"], REF["grid"]["nw"])
 
 
 @pytest.mark.parametrize("case", REF["cases"], ids=lambda c: f"{c['dof']}dof-{c['road']}-{c['method']}")
 def test_matches_unoptimised_kernel(case):
     res = vl.compute(
-        dof=case["dof"], road=case["road"], grid=GRID, t_end=REF["t_end"], dt=REF["dt"], method=case["method"]
+        dof=case["dof"], road=case["road"], grid=GRID, t_end=REF["t_end"], dt=REF["dt"], method=METHODS[case["method"]]
     )
     got = res["spectrum"].reshape(-1, case["dof"])
     ref = np.array(case["spectrum"])

@@ -19,15 +19,23 @@ class Integrator:
     """A time-stepping method as data.
 
     ``name`` is what the CLI and result metadata call it. ``zmax`` > 0 makes each thread choose
-    its own RK4 sub-step h <= dt with h * ||J(x)||_inf <= zmax (``||J||_inf`` bounds the
-    spectral radius, so the stiff wheel modes are resolved and RK4 stays inside its stability
-    region); ``zmax`` = 0 is fixed-step RK4 at dt.
+    its own RK4 sub-step h <= dt with h * rho <= zmax, rho a bound on the spectral radius of J at
+    the sub-step's start (so the stiff wheel modes are resolved and RK4 stays inside its
+    stability region); ``zmax`` = 0 is fixed-step RK4 at dt.
+
+    Low-speed floor: while |vx| < ``v_slow`` [m/s] the bound used is max(rho, ``rho_slow``)
+    [1/s], i.e. h <= zmax / rho_slow. Near vx = 0 the model's right-hand side jumps (the
+    sgn(vx) factors of eq. 7) and its Jacobian has kinks (|vx| = v_eps), which rho does not see;
+    a spinning car that passes through vx = 0 with a full output step there carries a
+    discretisation error of O(h) in its tangent frame (measured in README, "Choosing the method").
     """
 
     name: str
     zmax: float = 0.0
     max_substeps: int = 200_000
     description: str = ""
+    v_slow: float = 0.0
+    rho_slow: float = 0.0
 
     @property
     def adaptive(self) -> bool:
@@ -35,7 +43,9 @@ class Integrator:
 
     def refined(self, factor: float = 4.0) -> "Integrator":
         """The same method with ``zmax`` divided by ``factor`` (the step itself is refined by the caller)."""
-        return Integrator(self.name, self.zmax / factor, self.max_substeps * int(factor), self.description)
+        return Integrator(
+            self.name, self.zmax / factor, self.max_substeps * int(factor), self.description, self.v_slow, self.rho_slow
+        )
 
     def as_dict(self) -> dict[str, Any]:
         return {
@@ -43,26 +53,34 @@ class Integrator:
             "zmax": self.zmax,
             "max_substeps": self.max_substeps,
             "description": self.description,
+            "v_slow": self.v_slow,
+            "rho_slow": self.rho_slow,
         }
 
 
 RK4 = Integrator("rk4", 0.0, description="classical RK4 at the fixed step dt (the paper's procedure)")
 RK4_RHO = Integrator(
     "rk4-rho",
-    0.5,
-    description="RK4 with per-thread sub-steps h <= dt, h*||J||_inf <= zmax; Gram-Schmidt every sub-step",
+    1.0,
+    description="RK4 with per-thread sub-steps h <= dt, h*rho <= zmax (rho >= rho_slow while |vx| < v_slow); "
+    "Gram-Schmidt every sub-step",
+    v_slow=2.0,
+    rho_slow=400.0,
 )
 INTEGRATORS: dict[str, Integrator] = {RK4.name: RK4, RK4_RHO.name: RK4_RHO}
 
 
-def make_rk4_step(rhs_jac: Callable[..., Any], n: int, inertia: Callable[..., Any] | None = None) -> Callable[..., Any]:
-    """A ``ti.func`` ``rk4_step(x, Q, p, h, adaptive, zmax)`` for the model ``rhs_jac``.
+def make_rk4_step(
+    rhs_jac: Callable[..., Any], n: int, inertia: Callable[..., Any] | None = None, speed_index: int = -1
+) -> Callable[..., Any]:
+    """A ``ti.func`` ``rk4_step(x, Q, p, h, adaptive, zmax, v_slow, rho_slow)`` for the model ``rhs_jac``.
 
     Returns ``(x1, Q1, trace_integral, h_used, rho, rq)``: one classical RK4 step of the state and
     the tangent frame, the integral of tr J over the step with the RK4 weights, the step taken,
     the spectral-radius bound of J at the start state, and the Rayleigh quotients
     ``rq_j = q_j^T J(x) q_j`` of the start frame's columns (the integrand of the continuous-QR
-    exponents). With ``adaptive`` the step is ``h / ceil(h * rho / zmax)``.
+    exponents). With ``adaptive`` the step is ``h / ceil(h * rho / zmax)``, rho raised to at least
+    ``rho_slow`` while |x[speed_index]| < ``v_slow`` (the low-speed floor of :class:`Integrator`).
 
     ``inertia(p) -> vec(n)`` (optional) gives each state's generalised inertia M_i (kg for
     speeds, kg m^2 for rates); the bound is taken in the energy-scaled coordinates
@@ -70,6 +88,7 @@ def make_rk4_step(rhs_jac: Callable[..., Any], n: int, inertia: Callable[..., An
     """
 
     has_inertia = inertia is not None
+    vi = speed_index
 
     @ti.func
     def spectral_bound(J: ti.template(), p: ti.template()):
@@ -92,7 +111,14 @@ def make_rk4_step(rhs_jac: Callable[..., Any], n: int, inertia: Callable[..., An
 
     @ti.func
     def rk4_step(
-        x: ti.template(), Q: ti.template(), p: ti.template(), h: ti.f64, adaptive: ti.template(), zmax: ti.f64
+        x: ti.template(),
+        Q: ti.template(),
+        p: ti.template(),
+        h: ti.f64,
+        adaptive: ti.template(),
+        zmax: ti.f64,
+        v_slow: ti.f64,
+        rho_slow: ti.f64,
     ):
         """One RK4 step of x' = f(x), Q' = J(x) Q (time in s); four (f, J) evaluations."""
         xs = x
@@ -107,6 +133,9 @@ def make_rk4_step(rhs_jac: Callable[..., Any], n: int, inertia: Callable[..., An
             f, J = rhs_jac(xs, p)
             if stage == 0:
                 rho = spectral_bound(J, p)
+                if ti.static(vi >= 0):
+                    if ti.abs(x[vi]) < v_slow:
+                        rho = ti.max(rho, rho_slow)
                 if ti.static(adaptive):
                     if rho * hh > zmax:  # equal sub-steps that land on the end of the interval
                         hh = hh / ti.ceil(rho * hh / zmax)

@@ -85,7 +85,7 @@ def _build_advance(model: Model, adaptive: bool) -> Any:
     P = model.n_params
     vi = model.speed_index
     rhs_jac = model.rhs_jac
-    rk4_step = make_rk4_step(rhs_jac, n, model.inertia)
+    rk4_step = make_rk4_step(rhs_jac, n, model.inertia, vi)
     gram_schmidt = make_gram_schmidt(n)
     big = 1e300
 
@@ -111,6 +111,8 @@ def _build_advance(model: Model, adaptive: bool) -> Any:
         renorm: ti.i32,
         zmax: ti.f64,
         max_sub: ti.i32,
+        v_slow: ti.f64,
+        rho_slow: ti.f64,
         pend: ti.types.ndarray(dtype=ti.f64, ndim=2),
     ):
         ti.loop_config(block_dim=8)
@@ -137,7 +139,7 @@ def _build_advance(model: Model, adaptive: bool) -> Any:
                         t_rem = dt
                         nsub = 0
                         while t_rem > 1e-12 * dt and st == 0:
-                            x1, Q1, dtr, h, rho, rq = rk4_step(xv, Qm, p, t_rem, True, zmax)
+                            x1, Q1, dtr, h, rho, rq = rk4_step(xv, Qm, p, t_rem, True, zmax, v_slow, rho_slow)
                             t_rem -= h
                             Qn, logs = gram_schmidt(Q1)
                             ok = True
@@ -167,7 +169,7 @@ def _build_advance(model: Model, adaptive: bool) -> Any:
                                 if ti.static(vi >= 0):
                                     vmin = ti.min(vmin, ti.abs(xv[vi]))
                     else:
-                        x1, Q1, dtr, h, rho, rq = rk4_step(xv, Qm, p, dt, False, 0.0)
+                        x1, Q1, dtr, h, rho, rq = rk4_step(xv, Qm, p, dt, False, 0.0, 0.0, 0.0)
                         ok = True
                         for a in ti.static(range(n)):
                             if not ti.abs(x1[a]) <= big:
@@ -373,7 +375,7 @@ class LyapunovRun:
             self._x, self._Q, self._acc, self._acc_gs, self._zcol, self._trace, self._status, self._fail,
             self._done, self._diag_f, self._diag_i, self._params, self._case, ids,
             self.steps, nsteps, self.dt, self.renorm, self.integrator.zmax, self.integrator.max_substeps,
-            self._pend,
+            self.integrator.v_slow, self.integrator.rho_slow, self._pend,
         )  # fmt: skip
 
     def _live(self) -> np.ndarray:

@@ -29,7 +29,7 @@ _KERNELS: dict[int, Any] = {}
 def _build(model: Model) -> Any:
     n, P, rhs_jac = model.n, model.n_params, model.rhs_jac
     nan = math.nan
-    rk4_step = make_rk4_step(rhs_jac, n, model.inertia)  # the Lyapunov kernel's step, zero frame
+    rk4_step = make_rk4_step(rhs_jac, n, model.inertia, model.speed_index)  # the Lyapunov kernel's step, zero frame
 
     @ti.kernel
     def record(
@@ -42,6 +42,8 @@ def _build(model: Model) -> Any:
         dt: ti.f64,
         escape: ti.f64,
         zmax: ti.f64,
+        v_slow: ti.f64,
+        rho_slow: ti.f64,
     ):
         for i in range(x0.shape[0]):
             p = ti.Vector([params[k] for k in ti.static(range(P))], ti.f64)
@@ -53,7 +55,7 @@ def _build(model: Model) -> Any:
             for s in range(nsteps):
                 t_rem = dt  # sub-steps as in rk4-rho: h * spectral bound <= zmax (stiff wheel modes)
                 while st == 0 and t_rem > 1e-12 * dt:
-                    x1, _Q1, _tr, h, _rho, _rq = rk4_step(xv, Q0, p, t_rem, True, zmax)
+                    x1, _Q1, _tr, h, _rho, _rq = rk4_step(xv, Q0, p, t_rem, True, zmax, v_slow, rho_slow)
                     t_rem -= h
                     for a in ti.static(range(n)):
                         if not ti.abs(x1[a]) <= escape:  # also catches NaN
@@ -97,9 +99,9 @@ def trajectories(
     escape: float = 1e8,
     zmax: float = RK4_RHO.zmax,
 ) -> Trajectories:
-    """Integrate every row of ``x0`` (N, n) by RK4 at ``dt`` (sub-stepped where h * spectral bound
-    would exceed ``zmax``; ``zmax = 0``: fixed steps) to ``t_end`` [s], keeping every
-    ``every``-th state (and the initial one)."""
+    """Integrate every row of ``x0`` (N, n) by RK4 at ``dt`` (sub-stepped as the default method
+    does where h * spectral bound would exceed ``zmax``, with its low-speed floor; ``zmax = 0``:
+    fixed steps) to ``t_end`` [s], keeping every ``every``-th state (and the initial one)."""
     backend.ensure()
     x0 = np.ascontiguousarray(x0, dtype=np.float64)
     if x0.ndim != 2 or x0.shape[1] != model.n:
@@ -121,6 +123,8 @@ def trajectories(
             dt,
             escape,
             zmax if zmax > 0 else 1e300,
+            RK4_RHO.v_slow if zmax > 0 else 0.0,
+            RK4_RHO.rho_slow,
         )
     t = np.arange(nsamples) * every * dt
     return Trajectories(t, out, status, tuple(model.state_names))
