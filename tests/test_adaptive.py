@@ -1,5 +1,7 @@
 """Issue 6: the default method (rk4-rho) resolves stiff modes; fixed RK4 at a coarse step does not."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -55,6 +57,23 @@ def test_spinning_car_runs_to_completion_and_converges():
     assert abs(coarse["d_lle"][0]) <= 1e-3 and coarse["d_lsum_rel"][0] <= 1e-3
     assert summary["share_converged"] == 1.0
     assert coarse["rk4_steps"][0] > 3000 and coarse["min_step"][0] < 0.01  # it did sub-step
+
+
+def test_sub_steps_land_on_the_kinks_of_the_slip_ratio():
+    """5-DOF low road, a car that spins round through vx = 0 (paper grid point (-8.5, 0.44)): its
+    wheels cross the kinks of eq. (5)'s max(|w Re|, |v|, v_eps) with kappa ~ 1-2, where J jumps
+    by ~kappa * rho. RK4 across them (kink_bisections = 0, the old method) is first order there,
+    and lambda_1(T) moves by > 1e-2 1/s between the setting and the 4x finer one; landing the
+    sub-steps on the kinks (the default) brings that below 1e-3 and the sum below 1e-4."""
+    pt = np.array([[-8.5, 0.44]])
+    old = dataclasses.replace(RK4_RHO, kink_bisections=0)
+    across, _, _ = converge(dof=5, road="low", points=pt, t_end=20.0, method=old)
+    landed, _, _ = converge(dof=5, road="low", points=pt, t_end=20.0)
+    assert across["kink_landings"][0] == 0 and abs(across["d_lle"][0]) > 1e-2
+    assert landed["kink_landings"][0] >= 1
+    assert abs(landed["d_lle"][0]) <= 1e-3 and landed["d_lsum_rel"][0] <= 1e-4
+    # the extra trial steps (kink_bisections per landing) are a negligible share of the work
+    assert landed["kink_landings"][0] * RK4_RHO.kink_bisections <= 0.01 * landed["rk4_steps"][0]
 
 
 def test_paper_procedure_is_flagged_unconverged_for_5dof():

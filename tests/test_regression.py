@@ -11,6 +11,7 @@ rounding can keep those within 1e-10, so they are only checked for being finite.
 well-conditioned point must agree to 1e-10 1/s.
 """
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -19,6 +20,7 @@ import pytest
 
 import vlyap_taichi as vl
 from vlyap_taichi.grid import Grid
+from vlyap_taichi.integrators import RK4_RHO
 
 REF = json.loads((Path(__file__).parent / "data" / "unoptimised_reference.json").read_text())
 GRID = Grid(tuple(REF["grid"]["vy_range"]), tuple(REF["grid"]["w_range"]), REF["grid"]["nvy"], REF["grid"]["nw"])
@@ -26,9 +28,10 @@ GRID = Grid(tuple(REF["grid"]["vy_range"]), tuple(REF["grid"]["w_range"]), REF["
 
 @pytest.mark.parametrize("case", REF["cases"], ids=lambda c: f"{c['dof']}dof-{c['road']}-{c['method']}")
 def test_matches_unoptimised_kernel(case):
-    res = vl.compute(
-        dof=case["dof"], road=case["road"], grid=GRID, t_end=REF["t_end"], dt=REF["dt"], method=case["method"]
-    )
+    method = case["method"]
+    if method == RK4_RHO.name:  # the reference predates kink landing (issue 6): the method without it
+        method = dataclasses.replace(RK4_RHO, kink_bisections=0)
+    res = vl.compute(dof=case["dof"], road=case["road"], grid=GRID, t_end=REF["t_end"], dt=REF["dt"], method=method)
     got = res["spectrum"].reshape(-1, case["dof"])
     ref = np.array(case["spectrum"])
     good = np.array(case["sensitivity"]) <= 1e-12

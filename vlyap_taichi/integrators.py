@@ -21,13 +21,17 @@ class Integrator:
     ``name`` is what the CLI and result metadata call it. ``zmax`` > 0 makes each thread choose
     its own RK4 sub-step h <= dt with h * ||J(x)||_inf <= zmax (``||J||_inf`` bounds the
     spectral radius, so the stiff wheel modes are resolved and RK4 stays inside its stability
-    region); ``zmax`` = 0 is fixed-step RK4 at dt.
+    region); ``zmax`` = 0 is fixed-step RK4 at dt. ``kink_bisections`` > 0 (adaptive only, models
+    with a ``kink_branch``): a sub-step whose RK4 stage states or end lie on another branch of
+    the model's kinks of f or J is shortened by that many bisections so that it ends on the kink,
+    and the next one crosses it in ~h 2^-k (RK4 across a kink is only first-order accurate).
     """
 
     name: str
     zmax: float = 0.0
     max_substeps: int = 200_000
     description: str = ""
+    kink_bisections: int = 0
 
     @property
     def adaptive(self) -> bool:
@@ -35,7 +39,9 @@ class Integrator:
 
     def refined(self, factor: float = 4.0) -> "Integrator":
         """The same method with ``zmax`` divided by ``factor`` (the step itself is refined by the caller)."""
-        return Integrator(self.name, self.zmax / factor, self.max_substeps * int(factor), self.description)
+        return Integrator(
+            self.name, self.zmax / factor, self.max_substeps * int(factor), self.description, self.kink_bisections
+        )
 
     def as_dict(self) -> dict[str, Any]:
         return {
@@ -43,6 +49,7 @@ class Integrator:
             "zmax": self.zmax,
             "max_substeps": self.max_substeps,
             "description": self.description,
+            "kink_bisections": self.kink_bisections,
         }
 
 
@@ -50,19 +57,28 @@ RK4 = Integrator("rk4", 0.0, description="classical RK4 at the fixed step dt (th
 RK4_RHO = Integrator(
     "rk4-rho",
     0.5,
-    description="RK4 with per-thread sub-steps h <= dt, h*||J||_inf <= zmax; Gram-Schmidt every sub-step",
+    description="RK4 with per-thread sub-steps h <= dt, h*||J||_inf <= zmax, landing on the model's kinks; "
+    "Gram-Schmidt every sub-step",
+    kink_bisections=12,
 )
 INTEGRATORS: dict[str, Integrator] = {RK4.name: RK4, RK4_RHO.name: RK4_RHO}
 
 
-def make_rk4_step(rhs_jac: Callable[..., Any], n: int, inertia: Callable[..., Any] | None = None) -> Callable[..., Any]:
+def make_rk4_step(
+    rhs_jac: Callable[..., Any],
+    n: int,
+    inertia: Callable[..., Any] | None = None,
+    kink_branch: Callable[..., Any] | None = None,
+) -> Callable[..., Any]:
     """A ``ti.func`` ``rk4_step(x, Q, p, h, adaptive, zmax)`` for the model ``rhs_jac``.
 
-    Returns ``(x1, Q1, trace_integral, h_used, rho, rq)``: one classical RK4 step of the state and
-    the tangent frame, the integral of tr J over the step with the RK4 weights, the step taken,
-    the spectral-radius bound of J at the start state, and the Rayleigh quotients
+    Returns ``(x1, Q1, trace_integral, h_used, rho, rq, kinked)``: one classical RK4 step of the
+    state and the tangent frame, the integral of tr J over the step with the RK4 weights, the step
+    taken, the spectral-radius bound of J at the start state, the Rayleigh quotients
     ``rq_j = q_j^T J(x) q_j`` of the start frame's columns (the integrand of the continuous-QR
-    exponents). With ``adaptive`` the step is ``h / ceil(h * rho / zmax)``.
+    exponents), and ``kinked`` = 1 where ``kink_branch(x, p)`` (optional: which branch of the
+    model's piecewise terms is active) differs at a stage state or at x1 from the start's, else 0.
+    With ``adaptive`` the step is ``h / ceil(h * rho / zmax)``.
 
     ``inertia(p) -> vec(n)`` (optional) gives each state's generalised inertia M_i (kg for
     speeds, kg m^2 for rates); the bound is taken in the energy-scaled coordinates
@@ -70,6 +86,7 @@ def make_rk4_step(rhs_jac: Callable[..., Any], n: int, inertia: Callable[..., An
     """
 
     has_inertia = inertia is not None
+    has_kinks = kink_branch is not None
 
     @ti.func
     def spectral_bound(J: ti.template(), p: ti.template()):
@@ -103,7 +120,14 @@ def make_rk4_step(rhs_jac: Callable[..., Any], n: int, inertia: Callable[..., An
         hh = h
         rho = 0.0
         rq = ti.Vector.zero(ti.f64, n)
+        b0 = 0
+        kinked = 0
+        if ti.static(has_kinks):
+            b0 = kink_branch(x, p)
         for stage in range(4):
+            if ti.static(has_kinks):
+                if stage > 0 and kink_branch(xs, p) != b0:
+                    kinked = 1
             f, J = rhs_jac(xs, p)
             if stage == 0:
                 rho = spectral_bound(J, p)
@@ -129,6 +153,10 @@ def make_rk4_step(rhs_jac: Callable[..., Any], n: int, inertia: Callable[..., An
                 c = hh
             xs = x + c * f
             Qs = Q + c * K
-        return x + hh * dx, Q + hh * dQ, hh * tr, hh, rho, rq
+        x1 = x + hh * dx
+        if ti.static(has_kinks):
+            if kink_branch(x1, p) != b0:
+                kinked = 1
+        return x1, Q + hh * dQ, hh * tr, hh, rho, rq, kinked
 
     return rk4_step

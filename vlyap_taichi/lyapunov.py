@@ -40,8 +40,9 @@ Z_RESOLVED = 0.25
 
 #: float diagnostics per point: min |vx| [m/s], smallest step [s]
 DIAG_F = ("min_abs_vx", "min_step")
-#: integer diagnostics per point: sign changes of vx, RK4 steps taken
-DIAG_I = ("vx_sign_changes", "rk4_steps")
+#: integer diagnostics per point: sign changes of vx, RK4 steps taken, sub-steps shortened to land
+#: on a kink of the model (adaptive method; each costs ``Integrator.kink_bisections`` trial steps)
+DIAG_I = ("vx_sign_changes", "rk4_steps", "kink_landings")
 
 
 def make_gram_schmidt(n: int) -> Callable[..., Any]:
@@ -80,7 +81,8 @@ def _build_advance(model: Model, adaptive: bool) -> Any:
     P = model.n_params
     vi = model.speed_index
     rhs_jac = model.rhs_jac
-    rk4_step = make_rk4_step(rhs_jac, n, model.inertia)
+    has_kinks = adaptive and model.kink_branch is not None
+    rk4_step = make_rk4_step(rhs_jac, n, model.inertia, model.kink_branch if has_kinks else None)
     gram_schmidt = make_gram_schmidt(n)
     big = 1e300
 
@@ -105,6 +107,7 @@ def _build_advance(model: Model, adaptive: bool) -> Any:
         renorm: ti.i32,
         zmax: ti.f64,
         max_sub: ti.i32,
+        nbis: ti.i32,
     ):
         ti.loop_config(block_dim=8)
         for i in range(x.shape[0]):
@@ -122,6 +125,8 @@ def _build_advance(model: Model, adaptive: bool) -> Any:
                 hmin = diag_f[i, 1]
                 flips = diag_i[i, 0]
                 nrk = diag_i[i, 1]
+                nland = diag_i[i, 2]
+                h_cross = 0.0
                 st = 0
                 done = 0
                 for s in range(nsteps):
@@ -129,7 +134,60 @@ def _build_advance(model: Model, adaptive: bool) -> Any:
                         t_rem = dt
                         nsub = 0
                         while t_rem > 1e-12 * dt and st == 0:
-                            x1, Q1, dtr, h, rho, rq = rk4_step(xv, Qm, p, t_rem, True, zmax)
+                            # one RK4 call site (keeps the compile time): trial 0 is the whole
+                            # sub-step; where it crosses a kink of the model (kink_branch changes),
+                            # trials 1..nbis bisect for the kink: the sub-step is cut to the longest
+                            # trial lo that stays on the start's branch and the next one crosses
+                            # with 2 (hi - lo). RK4 across a kink has an O(h |jump of J|) error,
+                            # this leaves O(h 2^-nbis |jump|); lo = 0 (kink within h / 2^nbis of
+                            # the start) keeps the whole sub-step.
+                            h_try = t_rem
+                            if h_cross > 0.0:  # the short step across the kink just landed on
+                                h_try = ti.min(t_rem, h_cross)
+                            lo = 0.0
+                            hi = 0.0
+                            trial = 0
+                            x1 = xv
+                            Q1 = Qm
+                            dtr = 0.0
+                            h = 0.0
+                            rq = ti.Vector.zero(ti.f64, n)
+                            xk = xv
+                            Qk = Qm
+                            trk = 0.0
+                            while True:
+                                xt, Qt, trt, ht, _rho, rqt, kinked = rk4_step(xv, Qm, p, h_try, True, zmax)
+                                if trial == 0:
+                                    x1 = xt
+                                    Q1 = Qt
+                                    dtr = trt
+                                    h = ht
+                                    rq = rqt
+                                    hi = ht
+                                    if ti.static(not has_kinks):
+                                        break
+                                    if h_cross > 0.0 or nbis == 0 or kinked == 0:
+                                        break
+                                else:
+                                    if kinked == 0:
+                                        lo = ht
+                                        xk = xt
+                                        Qk = Qt
+                                        trk = trt
+                                    else:
+                                        hi = h_try
+                                    if trial == nbis:
+                                        break
+                                trial += 1
+                                h_try = 0.5 * (lo + hi)
+                            h_cross = 0.0
+                            if lo > 0.0:
+                                x1 = xk
+                                Q1 = Qk
+                                dtr = trk
+                                h = lo
+                                h_cross = 2.0 * (hi - lo)
+                                nland += 1
                             t_rem -= h
                             Qn, logs = gram_schmidt(Q1)
                             ok = True
@@ -159,7 +217,7 @@ def _build_advance(model: Model, adaptive: bool) -> Any:
                                 if ti.static(vi >= 0):
                                     vmin = ti.min(vmin, ti.abs(xv[vi]))
                     else:
-                        x1, Q1, dtr, h, rho, rq = rk4_step(xv, Qm, p, dt, False, 0.0)
+                        x1, Q1, dtr, h, rho, rq, _k = rk4_step(xv, Qm, p, dt, False, 0.0)
                         ok = True
                         for a in ti.static(range(n)):
                             if not ti.abs(x1[a]) <= big:
@@ -203,6 +261,7 @@ def _build_advance(model: Model, adaptive: bool) -> Any:
                 diag_f[i, 2] = h_prev
                 diag_i[i, 0] = flips
                 diag_i[i, 1] = nrk
+                diag_i[i, 2] = nland
 
     return advance
 
@@ -342,7 +401,7 @@ class LyapunovRun:
         self._fail = nd(ti.i32, (N,), -1)
         self._done = nd(ti.i32, (N,), 0)
         self._diag_f = nd(ti.f64, (N, 3), np.stack([vmin0, np.full(N, np.inf), np.zeros(N)], axis=1))
-        self._diag_i = nd(ti.i64, (N, 2), 0)
+        self._diag_i = nd(ti.i64, (N, len(DIAG_I)), 0)
         self._params = nd(ti.f64, params.shape, params)
         self._case = nd(ti.i32, (N,), case)
         self._lanes = uses_lanes(self.model, self.integrator)
@@ -361,11 +420,12 @@ class LyapunovRun:
         t0 = time.perf_counter()
         # the lane kernel (fixed step) has no adaptive-only arrays (acc_gs, zcol) but pending products
         extra = () if self._lanes else (self._acc_gs, self._zcol)
+        last = (self._pend,) if self._lanes else (self.integrator.kink_bisections,)
         self._kernel(
             self._x, self._Q, self._acc, *extra, self._trace, self._status, self._fail, self._done,
             self._diag_f, self._diag_i, self._params, self._case,
             self.steps, nsteps, self.dt, self.renorm, self.integrator.zmax, self.integrator.max_substeps,
-            *((self._pend,) if self._lanes else ()),
+            *last,
         )  # fmt: skip
         ti.sync()
         self.kernel_seconds += time.perf_counter() - t0

@@ -53,7 +53,7 @@ def _build(model: Model) -> Any:
             for s in range(nsteps):
                 t_rem = dt  # sub-steps as in rk4-rho: h * spectral bound <= zmax (stiff wheel modes)
                 while st == 0 and t_rem > 1e-12 * dt:
-                    x1, _Q1, _tr, h, _rho, _rq = rk4_step(xv, Q0, p, t_rem, True, zmax)
+                    x1, _Q1, _tr, h, _rho, _rq, _k = rk4_step(xv, Q0, p, t_rem, True, zmax)
                     t_rem -= h
                     for a in ti.static(range(n)):
                         if not ti.abs(x1[a]) <= escape:  # also catches NaN

@@ -86,6 +86,15 @@ def slip_ratio(wheel, Re, v, v_eps):
 
 
 @ti.func
+def slip_ratio_branch(wheel, Re, v, v_eps):
+    """Which term of eq. (5)'s denominator max(|wheel*Re|, |v|, v_eps) is active, as in
+    :func:`slip_ratio`: 0, 1 or 2 [-]; kappa's derivatives jump where it changes."""
+    au = ti.abs(wheel * Re)
+    av = ti.abs(v)
+    return ti.select((au >= av) & (au >= v_eps), 0, ti.select(av >= v_eps, 1, 2))
+
+
+@ti.func
 def combined_weight(a, b, r1, r2):
     """G = cos(atan(Bg a)), Bg = r1 cos(atan(r2 b)) (eq. 8, Pacejka's weighting function) and
     dG/da, dG/db. Gx = G(alpha, kappa; rx1, rx2); Gy = G(kappa, alpha; ry1, ry2)."""

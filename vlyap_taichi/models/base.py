@@ -28,6 +28,9 @@ class Model:
     #: optional ``ti.func`` ``(p) -> vec(n)``: generalised inertia of each state (for step control)
     inertia: Callable[..., Any] | None = field(default=None, repr=False)
     rhs_jac_lanes: Callable[..., Any] | None = field(default=None, repr=False)
+    #: optional ``ti.func`` ``(x, p) -> i32``: which branch of the model's piecewise terms (max,
+    #: |.|, sgn) is active; the adaptive kernel lands its sub-steps on the kinks where it changes
+    kink_branch: Callable[..., Any] | None = field(default=None, repr=False)
     description: str = ""
     reference: str = ""
 
