@@ -59,6 +59,24 @@ def test_spinning_car_runs_to_completion_and_converges():
     assert coarse["rk4_steps"][0] > 3000 and coarse["min_step"][0] < 0.01  # it did sub-step
 
 
+def test_sub_steps_land_on_the_kinks_of_the_slip_ratio():
+    """5-DOF low road, a car that spins round through vx = 0 (paper grid point (-8.5, 0.44)): its
+    wheels cross the kinks of eq. (5)'s max(|w Re|, |v|, v_eps) with kappa ~ 1-2, where J jumps
+    by ~kappa * rho. RK4 across them (kink_bisections = 0) is first order there, and lambda_1(T)
+    moves by > 2e-3 1/s between the setting and the 4x finer one (4.6e-3 measured; 0.12 without
+    the low-speed floor too); landing the sub-steps on the kinks (the default) brings that below
+    1e-3 and the sum below 1e-4, for ~1 % more trial steps."""
+    pt = np.array([[-8.5, 0.44]])
+    old = dataclasses.replace(RK4_RHO, kink_bisections=0)
+    across, _, _ = converge(dof=5, road="low", points=pt, t_end=20.0, method=old)
+    landed, _, _ = converge(dof=5, road="low", points=pt, t_end=20.0)
+    assert across["kink_landings"][0] == 0 and abs(across["d_lle"][0]) > 2e-3
+    assert landed["kink_landings"][0] >= 1
+    assert abs(landed["d_lle"][0]) <= 1e-3 and landed["d_lsum_rel"][0] <= 1e-4
+    # the extra trial steps (kink_bisections per landing) are a negligible share of the work
+    assert landed["kink_landings"][0] * RK4_RHO.kink_bisections <= 0.02 * landed["rk4_steps"][0]
+
+
 def test_paper_procedure_is_flagged_unconverged_for_5dof():
     """--method rk4 --dt 0.01 --v-eps 0 on 5-DOF: converge flags the points that are not converged."""
     pts = np.array([[6.0, 1.0], [-8.0, -0.9], [0.5, 0.05]])

@@ -22,7 +22,8 @@ from vlyap_taichi.grid import Grid
 from vlyap_taichi.integrators import RK4, Integrator
 
 REF = json.loads((Path(__file__).parent / "data" / "unoptimised_reference.json").read_text())
-#: the methods as they were defined when the reference was made (rk4-rho then: zmax 0.5, no low-speed floor)
+#: the methods as they were defined when the reference was made (rk4-rho then: zmax 0.5, no low-speed
+#: floor, no kink landing)
 METHODS = {"rk4": RK4, "rk4-rho": Integrator("rk4-rho", 0.5)}
 GRID = Grid(tuple(REF["grid"]["vy_range"]), tuple(REF["grid"]["w_range"]), REF["grid"]["nvy"], REF["grid"]["nw"])
 

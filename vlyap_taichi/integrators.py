@@ -28,6 +28,11 @@ class Integrator:
     sgn(vx) factors of eq. 7) and its Jacobian has kinks (|vx| = v_eps), which rho does not see;
     a spinning car that passes through vx = 0 with a full output step there carries a
     discretisation error of O(h) in its tangent frame (measured in README, "Choosing the method").
+
+    ``kink_bisections`` > 0 (adaptive only, models with a ``kink_branch``): a sub-step whose RK4
+    stage states or end lie on another branch of the model's kinks of f or J is shortened by that
+    many bisections so that it ends on the kink, and the next one crosses it in ~h 2^-k (RK4
+    across a kink is only first-order accurate).
     """
 
     name: str
@@ -36,6 +41,7 @@ class Integrator:
     description: str = ""
     v_slow: float = 0.0
     rho_slow: float = 0.0
+    kink_bisections: int = 0
 
     @property
     def adaptive(self) -> bool:
@@ -44,7 +50,13 @@ class Integrator:
     def refined(self, factor: float = 4.0) -> "Integrator":
         """The same method with ``zmax`` divided by ``factor`` (the step itself is refined by the caller)."""
         return Integrator(
-            self.name, self.zmax / factor, self.max_substeps * int(factor), self.description, self.v_slow, self.rho_slow
+            self.name,
+            self.zmax / factor,
+            self.max_substeps * int(factor),
+            self.description,
+            self.v_slow,
+            self.rho_slow,
+            self.kink_bisections,
         )
 
     def as_dict(self) -> dict[str, Any]:
@@ -55,6 +67,7 @@ class Integrator:
             "description": self.description,
             "v_slow": self.v_slow,
             "rho_slow": self.rho_slow,
+            "kink_bisections": self.kink_bisections,
         }
 
 
@@ -62,24 +75,31 @@ RK4 = Integrator("rk4", 0.0, description="classical RK4 at the fixed step dt (th
 RK4_RHO = Integrator(
     "rk4-rho",
     1.0,
-    description="RK4 with per-thread sub-steps h <= dt, h*rho <= zmax (rho >= rho_slow while |vx| < v_slow); "
-    "Gram-Schmidt every sub-step",
+    description="RK4 with per-thread sub-steps h <= dt, h*rho <= zmax (rho >= rho_slow while |vx| < v_slow), "
+    "landing on the model's kinks; Gram-Schmidt every sub-step",
     v_slow=2.0,
     rho_slow=400.0,
+    kink_bisections=12,
 )
 INTEGRATORS: dict[str, Integrator] = {RK4.name: RK4, RK4_RHO.name: RK4_RHO}
 
 
 def make_rk4_step(
-    rhs_jac: Callable[..., Any], n: int, inertia: Callable[..., Any] | None = None, speed_index: int = -1
+    rhs_jac: Callable[..., Any],
+    n: int,
+    inertia: Callable[..., Any] | None = None,
+    speed_index: int = -1,
+    kink_branch: Callable[..., Any] | None = None,
 ) -> Callable[..., Any]:
     """A ``ti.func`` ``rk4_step(x, Q, p, h, adaptive, zmax, v_slow, rho_slow)`` for the model ``rhs_jac``.
 
-    Returns ``(x1, Q1, trace_integral, h_used, rho, rq)``: one classical RK4 step of the state and
-    the tangent frame, the integral of tr J over the step with the RK4 weights, the step taken,
-    the spectral-radius bound of J at the start state, and the Rayleigh quotients
+    Returns ``(x1, Q1, trace_integral, h_used, rho, rq, kinked)``: one classical RK4 step of the
+    state and the tangent frame, the integral of tr J over the step with the RK4 weights, the step
+    taken, the spectral-radius bound of J at the start state, the Rayleigh quotients
     ``rq_j = q_j^T J(x) q_j`` of the start frame's columns (the integrand of the continuous-QR
-    exponents). With ``adaptive`` the step is ``h / ceil(h * rho / zmax)``, rho raised to at least
+    exponents), and ``kinked`` = 1 where ``kink_branch(x, p)`` (optional: which branch of the
+    model's piecewise terms is active) differs at a stage state or at x1 from the start's, else 0.
+    With ``adaptive`` the step is ``h / ceil(h * rho / zmax)``, rho raised to at least
     ``rho_slow`` while |x[speed_index]| < ``v_slow`` (the low-speed floor of :class:`Integrator`).
 
     ``inertia(p) -> vec(n)`` (optional) gives each state's generalised inertia M_i (kg for
@@ -89,6 +109,7 @@ def make_rk4_step(
 
     has_inertia = inertia is not None
     vi = speed_index
+    has_kinks = kink_branch is not None
 
     @ti.func
     def spectral_bound(J: ti.template(), p: ti.template()):
@@ -129,7 +150,14 @@ def make_rk4_step(
         hh = h
         rho = 0.0
         rq = ti.Vector.zero(ti.f64, n)
+        b0 = 0
+        kinked = 0
+        if ti.static(has_kinks):
+            b0 = kink_branch(x, p)
         for stage in range(4):
+            if ti.static(has_kinks):
+                if stage > 0 and kink_branch(xs, p) != b0:
+                    kinked = 1
             f, J = rhs_jac(xs, p)
             if stage == 0:
                 rho = spectral_bound(J, p)
@@ -158,6 +186,10 @@ def make_rk4_step(
                 c = hh
             xs = x + c * f
             Qs = Q + c * K
-        return x + hh * dx, Q + hh * dQ, hh * tr, hh, rho, rq
+        x1 = x + hh * dx
+        if ti.static(has_kinks):
+            if kink_branch(x1, p) != b0:
+                kinked = 1
+        return x1, Q + hh * dQ, hh * tr, hh, rho, rq, kinked
 
     return rk4_step

@@ -207,6 +207,7 @@ def build_advance_lanes(model: Any, W: int) -> Any:
         max_sub: ti.i32,
         v_slow: ti.f64,
         rho_slow: ti.f64,
+        nbis: ti.i32,
         pend: ti.types.ndarray(dtype=ti.f64, ndim=2),
     ):
         M = idx.shape[0]
@@ -338,6 +339,7 @@ def build_advance_lanes_adaptive(model: Any, W: int) -> Any:
         max_sub: ti.i32,
         v_slow: ti.f64,
         rho_slow: ti.f64,
+        nbis: ti.i32,
         pend: ti.types.ndarray(dtype=ti.f64, ndim=2),
     ):
         M = idx.shape[0]

@@ -45,8 +45,9 @@ REGROUP_STEPS = 100
 
 #: float diagnostics per point: min |vx| [m/s], smallest step [s]
 DIAG_F = ("min_abs_vx", "min_step")
-#: integer diagnostics per point: sign changes of vx, RK4 steps taken
-DIAG_I = ("vx_sign_changes", "rk4_steps")
+#: integer diagnostics per point: sign changes of vx, RK4 steps taken, sub-steps shortened to land
+#: on a kink of the model (adaptive method; each costs ``Integrator.kink_bisections`` trial steps)
+DIAG_I = ("vx_sign_changes", "rk4_steps", "kink_landings")
 
 
 def make_gram_schmidt(n: int) -> Callable[..., Any]:
@@ -85,7 +86,8 @@ def _build_advance(model: Model, adaptive: bool) -> Any:
     P = model.n_params
     vi = model.speed_index
     rhs_jac = model.rhs_jac
-    rk4_step = make_rk4_step(rhs_jac, n, model.inertia, vi)
+    has_kinks = adaptive and model.kink_branch is not None
+    rk4_step = make_rk4_step(rhs_jac, n, model.inertia, vi, model.kink_branch if has_kinks else None)
     gram_schmidt = make_gram_schmidt(n)
     big = 1e300
 
@@ -113,6 +115,7 @@ def _build_advance(model: Model, adaptive: bool) -> Any:
         max_sub: ti.i32,
         v_slow: ti.f64,
         rho_slow: ti.f64,
+        nbis: ti.i32,
         pend: ti.types.ndarray(dtype=ti.f64, ndim=2),
     ):
         ti.loop_config(block_dim=8)
@@ -132,6 +135,8 @@ def _build_advance(model: Model, adaptive: bool) -> Any:
                 hmin = diag_f[i, 1]
                 flips = diag_i[i, 0]
                 nrk = diag_i[i, 1]
+                nland = diag_i[i, 2]
+                h_cross = 0.0
                 st = 0
                 done = 0
                 for s in range(nsteps):
@@ -139,7 +144,62 @@ def _build_advance(model: Model, adaptive: bool) -> Any:
                         t_rem = dt
                         nsub = 0
                         while t_rem > 1e-12 * dt and st == 0:
-                            x1, Q1, dtr, h, rho, rq = rk4_step(xv, Qm, p, t_rem, True, zmax, v_slow, rho_slow)
+                            # one RK4 call site (keeps the compile time): trial 0 is the whole
+                            # sub-step; where it crosses a kink of the model (kink_branch changes),
+                            # trials 1..nbis bisect for the kink: the sub-step is cut to the longest
+                            # trial lo that stays on the start's branch and the next one crosses
+                            # with 2 (hi - lo). RK4 across a kink has an O(h |jump of J|) error,
+                            # this leaves O(h 2^-nbis |jump|); lo = 0 (kink within h / 2^nbis of
+                            # the start) keeps the whole sub-step.
+                            h_try = t_rem
+                            if h_cross > 0.0:  # the short step across the kink just landed on
+                                h_try = ti.min(t_rem, h_cross)
+                            lo = 0.0
+                            hi = 0.0
+                            trial = 0
+                            x1 = xv
+                            Q1 = Qm
+                            dtr = 0.0
+                            h = 0.0
+                            rq = ti.Vector.zero(ti.f64, n)
+                            xk = xv
+                            Qk = Qm
+                            trk = 0.0
+                            while True:
+                                xt, Qt, trt, ht, _rho, rqt, kinked = rk4_step(
+                                    xv, Qm, p, h_try, True, zmax, v_slow, rho_slow
+                                )
+                                if trial == 0:
+                                    x1 = xt
+                                    Q1 = Qt
+                                    dtr = trt
+                                    h = ht
+                                    rq = rqt
+                                    hi = ht
+                                    if ti.static(not has_kinks):
+                                        break
+                                    if h_cross > 0.0 or nbis == 0 or kinked == 0:
+                                        break
+                                else:
+                                    if kinked == 0:
+                                        lo = ht
+                                        xk = xt
+                                        Qk = Qt
+                                        trk = trt
+                                    else:
+                                        hi = h_try
+                                    if trial == nbis:
+                                        break
+                                trial += 1
+                                h_try = 0.5 * (lo + hi)
+                            h_cross = 0.0
+                            if lo > 0.0:
+                                x1 = xk
+                                Q1 = Qk
+                                dtr = trk
+                                h = lo
+                                h_cross = 2.0 * (hi - lo)
+                                nland += 1
                             t_rem -= h
                             Qn, logs = gram_schmidt(Q1)
                             ok = True
@@ -169,7 +229,7 @@ def _build_advance(model: Model, adaptive: bool) -> Any:
                                 if ti.static(vi >= 0):
                                     vmin = ti.min(vmin, ti.abs(xv[vi]))
                     else:
-                        x1, Q1, dtr, h, rho, rq = rk4_step(xv, Qm, p, dt, False, 0.0, 0.0, 0.0)
+                        x1, Q1, dtr, h, rho, rq, _k = rk4_step(xv, Qm, p, dt, False, 0.0, 0.0, 0.0)
                         ok = True
                         for a in ti.static(range(n)):
                             if not ti.abs(x1[a]) <= big:
@@ -213,6 +273,7 @@ def _build_advance(model: Model, adaptive: bool) -> Any:
                 diag_f[i, 2] = h_prev
                 diag_i[i, 0] = flips
                 diag_i[i, 1] = nrk
+                diag_i[i, 2] = nland
 
     return advance
 
@@ -245,10 +306,13 @@ def _build_rayleigh(model: Model) -> Any:
     return rayleigh
 
 
-def uses_lanes(model: Model) -> bool:
-    """Whether the model has a lane form: then a lane kernel of :mod:`vlyap_taichi.lanes`
-    advances the points (several per thread), for both methods."""
-    return model.rhs_jac_lanes is not None
+def uses_lanes(model: Model, integrator: Integrator) -> bool:
+    """Whether a lane kernel of :mod:`vlyap_taichi.lanes` advances the points (several per
+    thread): for models with a lane form, except the adaptive method of models with kinks it
+    lands on (its bisections live in the one-point kernel only)."""
+    if model.rhs_jac_lanes is None:
+        return False
+    return not (integrator.adaptive and integrator.kink_bisections > 0 and model.kink_branch is not None)
 
 
 def advance_kernel(model: Model, integrator: Integrator, lanes: bool = False) -> Any:
@@ -336,7 +400,8 @@ class LyapunovRun:
             raise ValueError(f"renorm must be >= 1, got {self.renorm}")
         frame = initial_frame(n, N) if self.frame is None else np.ascontiguousarray(self.frame, np.float64)
         self.N = N
-        self._lanes = uses_lanes(self.model) if self.lanes is None else bool(self.lanes and uses_lanes(self.model))
+        can = uses_lanes(self.model, self.integrator)
+        self._lanes = can if self.lanes is None else bool(self.lanes and can)
         self._kernel = advance_kernel(self.model, self.integrator, self._lanes)
         self._order: np.ndarray | None = None  # adaptive lanes: points sorted by their last chunk's cost
 
@@ -358,7 +423,7 @@ class LyapunovRun:
         self._fail = nd(ti.i32, (N,), -1)
         self._done = nd(ti.i32, (N,), 0)
         self._diag_f = nd(ti.f64, (N, 3), np.stack([vmin0, np.full(N, np.inf), np.zeros(N)], axis=1))
-        self._diag_i = nd(ti.i64, (N, 2), 0)
+        self._diag_i = nd(ti.i64, (N, len(DIAG_I)), 0)
         self._params = nd(ti.f64, params.shape, params)
         self._case = nd(ti.i32, (N,), case)
         self._pend = nd(ti.f64, (N, n), 1.0)  # fixed-step lanes: products of GS norms whose ln is not yet summed
@@ -375,7 +440,7 @@ class LyapunovRun:
             self._x, self._Q, self._acc, self._acc_gs, self._zcol, self._trace, self._status, self._fail,
             self._done, self._diag_f, self._diag_i, self._params, self._case, ids,
             self.steps, nsteps, self.dt, self.renorm, self.integrator.zmax, self.integrator.max_substeps,
-            self.integrator.v_slow, self.integrator.rho_slow, self._pend,
+            self.integrator.v_slow, self.integrator.rho_slow, self.integrator.kink_bisections, self._pend,
         )  # fmt: skip
 
     def _live(self) -> np.ndarray:
