@@ -23,11 +23,13 @@ class Integrator:
     the sub-step's start (so the stiff wheel modes are resolved and RK4 stays inside its
     stability region); ``zmax`` = 0 is fixed-step RK4 at dt.
 
-    Low-speed floor: while |vx| < ``v_slow`` [m/s] the bound used is max(rho, ``rho_slow``)
-    [1/s], i.e. h <= zmax / rho_slow. Near vx = 0 the model's right-hand side jumps (the
-    sgn(vx) factors of eq. 7) and its Jacobian has kinks (|vx| = v_eps), which rho does not see;
-    a spinning car that passes through vx = 0 with a full output step there carries a
-    discretisation error of O(h) in its tangent frame (measured in README, "Choosing the method").
+    Low-speed floor: while the car heads for vx = 0 -- |vx| < ``v_slow`` [m/s] and
+    |vx| < ``t_cross`` [s] * |dvx/dt| -- the bound used is max(rho, ``rho_slow``) [1/s], i.e.
+    h <= zmax / rho_slow. At vx = 0 the model's right-hand side jumps (the sgn(vx) factors of
+    eq. 7) and its Jacobian has kinks (|vx| = v_eps), which rho does not see; a spinning car
+    that passes through vx = 0 in whole output steps carries a discretisation error of O(h) in
+    its tangent frame (measured in README, "Choosing the method"). A car resting or rolling
+    slowly at a steady speed is not held to the floor.
 
     ``kink_bisections`` > 0 (adaptive only, models with a ``kink_branch``): a sub-step whose RK4
     stage states or end lie on another branch of the model's kinks of f or J is shortened by that
@@ -41,6 +43,7 @@ class Integrator:
     description: str = ""
     v_slow: float = 0.0
     rho_slow: float = 0.0
+    t_cross: float = 0.0
     kink_bisections: int = 0
 
     @property
@@ -56,6 +59,7 @@ class Integrator:
             self.description,
             self.v_slow,
             self.rho_slow,
+            self.t_cross,
             self.kink_bisections,
         )
 
@@ -67,6 +71,7 @@ class Integrator:
             "description": self.description,
             "v_slow": self.v_slow,
             "rho_slow": self.rho_slow,
+            "t_cross": self.t_cross,
             "kink_bisections": self.kink_bisections,
         }
 
@@ -75,10 +80,11 @@ RK4 = Integrator("rk4", 0.0, description="classical RK4 at the fixed step dt (th
 RK4_RHO = Integrator(
     "rk4-rho",
     1.0,
-    description="RK4 with per-thread sub-steps h <= dt, h*rho <= zmax (rho >= rho_slow while |vx| < v_slow), "
-    "landing on the model's kinks; Gram-Schmidt every sub-step",
+    description="RK4 with per-thread sub-steps h <= dt, h*rho <= zmax (rho >= rho_slow while |vx| < v_slow "
+    "and |vx| < t_cross |dvx/dt|), landing on the model's kinks; Gram-Schmidt every sub-step",
     v_slow=2.0,
     rho_slow=400.0,
+    t_cross=1.0,
     kink_bisections=12,
 )
 INTEGRATORS: dict[str, Integrator] = {RK4.name: RK4, RK4_RHO.name: RK4_RHO}
@@ -91,7 +97,8 @@ def make_rk4_step(
     speed_index: int = -1,
     kink_branch: Callable[..., Any] | None = None,
 ) -> Callable[..., Any]:
-    """A ``ti.func`` ``rk4_step(x, Q, p, h, adaptive, zmax, v_slow, rho_slow)`` for the model ``rhs_jac``.
+    """A ``ti.func`` ``rk4_step(x, Q, p, h, adaptive, zmax, slow)`` for the model ``rhs_jac``
+    (``slow`` = (v_slow, rho_slow, t_cross), the low-speed floor of :class:`Integrator`).
 
     Returns ``(x1, Q1, trace_integral, h_used, rho, rq, kinked)``: one classical RK4 step of the
     state and the tangent frame, the integral of tr J over the step with the RK4 weights, the step
@@ -100,7 +107,7 @@ def make_rk4_step(
     exponents), and ``kinked`` = 1 where ``kink_branch(x, p)`` (optional: which branch of the
     model's piecewise terms is active) differs at a stage state or at x1 from the start's, else 0.
     With ``adaptive`` the step is ``h / ceil(h * rho / zmax)``, rho raised to at least
-    ``rho_slow`` while |x[speed_index]| < ``v_slow`` (the low-speed floor of :class:`Integrator`).
+    ``rho_slow`` while |vx| < min(``v_slow``, ``t_cross`` |dvx/dt|), vx = x[speed_index].
 
     ``inertia(p) -> vec(n)`` (optional) gives each state's generalised inertia M_i (kg for
     speeds, kg m^2 for rates); the bound is taken in the energy-scaled coordinates
@@ -138,8 +145,7 @@ def make_rk4_step(
         h: ti.f64,
         adaptive: ti.template(),
         zmax: ti.f64,
-        v_slow: ti.f64,
-        rho_slow: ti.f64,
+        slow: ti.template(),
     ):
         """One RK4 step of x' = f(x), Q' = J(x) Q (time in s); four (f, J) evaluations."""
         xs = x
@@ -162,8 +168,9 @@ def make_rk4_step(
             if stage == 0:
                 rho = spectral_bound(J, p)
                 if ti.static(vi >= 0):
-                    if ti.abs(x[vi]) < v_slow:
-                        rho = ti.max(rho, rho_slow)
+                    av = ti.abs(x[vi])
+                    if av < slow[0] and av < slow[2] * ti.abs(f[vi]):
+                        rho = ti.max(rho, slow[1])
                 if ti.static(adaptive):
                     if rho * hh > zmax:  # equal sub-steps that land on the end of the interval
                         hh = hh / ti.ceil(rho * hh / zmax)

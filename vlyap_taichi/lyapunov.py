@@ -115,10 +115,12 @@ def _build_advance(model: Model, adaptive: bool) -> Any:
         max_sub: ti.i32,
         v_slow: ti.f64,
         rho_slow: ti.f64,
+        t_cross: ti.f64,
         nbis: ti.i32,
         pend: ti.types.ndarray(dtype=ti.f64, ndim=2),
     ):
         ti.loop_config(block_dim=8)
+        slow = ti.Vector([v_slow, rho_slow, t_cross], ti.f64)
         for t in range(idx.shape[0]):
             i = idx[t]
             if status[i] == 0:
@@ -166,9 +168,7 @@ def _build_advance(model: Model, adaptive: bool) -> Any:
                             Qk = Qm
                             trk = 0.0
                             while True:
-                                xt, Qt, trt, ht, _rho, rqt, kinked = rk4_step(
-                                    xv, Qm, p, h_try, True, zmax, v_slow, rho_slow
-                                )
+                                xt, Qt, trt, ht, _rho, rqt, kinked = rk4_step(xv, Qm, p, h_try, True, zmax, slow)
                                 if trial == 0:
                                     x1 = xt
                                     Q1 = Qt
@@ -229,7 +229,7 @@ def _build_advance(model: Model, adaptive: bool) -> Any:
                                 if ti.static(vi >= 0):
                                     vmin = ti.min(vmin, ti.abs(xv[vi]))
                     else:
-                        x1, Q1, dtr, h, rho, rq, _k = rk4_step(xv, Qm, p, dt, False, 0.0, 0.0, 0.0)
+                        x1, Q1, dtr, h, rho, rq, _k = rk4_step(xv, Qm, p, dt, False, 0.0, slow)
                         ok = True
                         for a in ti.static(range(n)):
                             if not ti.abs(x1[a]) <= big:
@@ -440,7 +440,8 @@ class LyapunovRun:
             self._x, self._Q, self._acc, self._acc_gs, self._zcol, self._trace, self._status, self._fail,
             self._done, self._diag_f, self._diag_i, self._params, self._case, ids,
             self.steps, nsteps, self.dt, self.renorm, self.integrator.zmax, self.integrator.max_substeps,
-            self.integrator.v_slow, self.integrator.rho_slow, self.integrator.kink_bisections, self._pend,
+            self.integrator.v_slow, self.integrator.rho_slow, self.integrator.t_cross, self.integrator.kink_bisections,
+            self._pend,
         )  # fmt: skip
 
     def _live(self) -> np.ndarray:
