@@ -11,6 +11,7 @@ rounding can keep those within 1e-10, so they are only checked for being finite.
 well-conditioned point must agree to 1e-10 1/s.
 """
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -18,20 +19,27 @@ import numpy as np
 import pytest
 
 import vlyap_taichi as vl
+from vlyap_taichi.api import get_model
 from vlyap_taichi.grid import Grid
 from vlyap_taichi.integrators import RK4, Integrator
 
 REF = json.loads((Path(__file__).parent / "data" / "unoptimised_reference.json").read_text())
 #: the methods as they were defined when the reference was made (rk4-rho then: zmax 0.5, no low-speed
 #: floor, no kink landing)
-METHODS = {"rk4": RK4, "rk4-rho": Integrator("rk4-rho", 0.5)}
+METHODS = {"rk4": RK4, "rk4-rho": Integrator("rk4-rho", 0.5)}  # zmax as the kernel saw it
 GRID = Grid(tuple(REF["grid"]["vy_range"]), tuple(REF["grid"]["w_range"]), REF["grid"]["nvy"], REF["grid"]["nw"])
+
+
+def method_for(case: dict) -> Integrator:
+    """The case's method, its zmax undoing the model's zmax_factor (added after the reference)."""
+    m = METHODS[case["method"]]
+    return dataclasses.replace(m, zmax=m.zmax / get_model(case["dof"]).zmax_factor) if m.adaptive else m
 
 
 @pytest.mark.parametrize("case", REF["cases"], ids=lambda c: f"{c['dof']}dof-{c['road']}-{c['method']}")
 def test_matches_unoptimised_kernel(case):
     res = vl.compute(
-        dof=case["dof"], road=case["road"], grid=GRID, t_end=REF["t_end"], dt=REF["dt"], method=METHODS[case["method"]]
+        dof=case["dof"], road=case["road"], grid=GRID, t_end=REF["t_end"], dt=REF["dt"], method=method_for(case)
     )
     got = res["spectrum"].reshape(-1, case["dof"])
     ref = np.array(case["spectrum"])

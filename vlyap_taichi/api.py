@@ -323,7 +323,7 @@ def compute(
         "parameters": mp.as_dict(),
         "parameter_vector": dict(zip(PARAM_NAMES, map(float, pvec[0]), strict=True)),
         "overrides": dict(overrides or {}),
-        "integrator": integ.as_dict(),
+        "integrator": integ.as_dict() | ({"zmax_used": integ.zmax * model.zmax_factor} if integ.adaptive else {}),
         "method": integ.name,
         "dt": float(dt),
         "t_end": float(t_end),

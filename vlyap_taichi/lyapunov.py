@@ -439,7 +439,8 @@ class LyapunovRun:
         self._kernel(
             self._x, self._Q, self._acc, self._acc_gs, self._zcol, self._trace, self._status, self._fail,
             self._done, self._diag_f, self._diag_i, self._params, self._case, ids,
-            self.steps, nsteps, self.dt, self.renorm, self.integrator.zmax, self.integrator.max_substeps,
+            self.steps, nsteps, self.dt, self.renorm, self.integrator.zmax * self.model.zmax_factor,
+            self.integrator.max_substeps,
             self.integrator.v_slow, self.integrator.rho_slow, self.integrator.t_cross, self.integrator.kink_bisections,
             self._pend,
         )  # fmt: skip

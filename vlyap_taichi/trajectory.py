@@ -103,7 +103,8 @@ def trajectories(
     zmax: float = RK4_RHO.zmax,
 ) -> Trajectories:
     """Integrate every row of ``x0`` (N, n) by RK4 at ``dt`` (sub-stepped as the default method
-    does where h * spectral bound would exceed ``zmax``, with its low-speed floor; ``zmax = 0``:
+    does where h * spectral bound would exceed ``zmax`` times the model's ``zmax_factor``, with its
+    low-speed floor; ``zmax = 0``:
     fixed steps) to ``t_end`` [s], keeping every ``every``-th state (and the initial one)."""
     backend.ensure()
     x0 = np.ascontiguousarray(x0, dtype=np.float64)
@@ -125,7 +126,7 @@ def trajectories(
             every,
             dt,
             escape,
-            zmax if zmax > 0 else 1e300,
+            zmax * model.zmax_factor if zmax > 0 else 1e300,
             RK4_RHO.v_slow if zmax > 0 else 0.0,
             RK4_RHO.rho_slow,
             RK4_RHO.t_cross,

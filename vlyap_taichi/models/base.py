@@ -31,6 +31,9 @@ class Model:
     #: optional ``ti.func`` ``(x, p) -> i32``: which branch of the model's piecewise terms (max,
     #: |.|, sgn) is active; the adaptive kernel lands its sub-steps on the kinks where it changes
     kink_branch: Callable[..., Any] | None = field(default=None, repr=False)
+    #: the adaptive method's zmax is multiplied by this for the model (5-DOF: 0.5, for its stiff
+    #: wheel-spin modes; measured in README, "Choosing the method")
+    zmax_factor: float = 1.0
     description: str = ""
     reference: str = ""
 

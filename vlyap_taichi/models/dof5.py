@@ -89,6 +89,7 @@ MODEL = Model(
     rhs_jac_lanes=rhs_5dof_lanes,
     kink_branch=kink_branch_5dof,
     speed_index=2,
+    zmax_factor=0.5,
     description="5-DOF single-track (lateral, yaw, longitudinal, front and rear wheel spin)",
     reference="paper eqs. (3)-(8)",
 )
