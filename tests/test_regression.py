@@ -36,8 +36,13 @@ def method_for(case: dict) -> Integrator:
     return dataclasses.replace(m, zmax=m.zmax / get_model(case["dof"]).zmax_factor) if m.adaptive else m
 
 
+#: the models as they were when the reference was made: no minimum of the step bound (rho_min)
+AS_THEN = {dof: dataclasses.replace(get_model(dof), rho_min=0.0) for dof in (2, 3, 5)}
+
+
 @pytest.mark.parametrize("case", REF["cases"], ids=lambda c: f"{c['dof']}dof-{c['road']}-{c['method']}")
-def test_matches_unoptimised_kernel(case):
+def test_matches_unoptimised_kernel(case, monkeypatch):
+    monkeypatch.setattr("vlyap_taichi.api.get_model", AS_THEN.__getitem__)
     res = vl.compute(
         dof=case["dof"], road=case["road"], grid=GRID, t_end=REF["t_end"], dt=REF["dt"], method=method_for(case)
     )

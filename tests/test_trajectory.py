@@ -13,11 +13,12 @@ from vlyap_taichi.trajectory import equilibrium_2dof, trajectories
 
 @pytest.mark.parametrize("model", [DOF2, DOF3, DOF5], ids=["2dof", "3dof", "5dof"])
 def test_same_states_as_the_lyapunov_kernel(model):
-    """Both use the same RK4 step: recorded states equal the Lyapunov run's states at the same times."""
+    """Both use the same RK4 step: recorded states equal the Lyapunov run's states at the same times
+    (fixed steps in both; the sub-step rule is the rk4_step's own, tested with the kernels)."""
     mp = model_params("sedan", "high", vx=30.0)
     x0 = full_states(np.array([[1.0, 0.1], [-4.0, 0.6], [7.0, -0.8]]), model.n, 30.0, mp)
     dt = 0.002 if model is DOF5 else 0.01
-    tr = trajectories(model, x0, mp.vector(), t_end=0.2, dt=dt, every=5)
+    tr = trajectories(model, x0, mp.vector(), t_end=0.2, dt=dt, every=5, zmax=0.0)
     assert tr.states.shape == (3, round(0.2 / dt) // 5 + 1, model.n) and np.all(tr.status == 0)
     np.testing.assert_allclose(tr.t, np.arange(tr.states.shape[1]) * 5 * dt)
     np.testing.assert_array_equal(tr.states[:, 0], x0)

@@ -323,7 +323,8 @@ def compute(
         "parameters": mp.as_dict(),
         "parameter_vector": dict(zip(PARAM_NAMES, map(float, pvec[0]), strict=True)),
         "overrides": dict(overrides or {}),
-        "integrator": integ.as_dict() | ({"zmax_used": integ.zmax * model.zmax_factor} if integ.adaptive else {}),
+        "integrator": integ.as_dict()
+        | ({"zmax_used": integ.zmax * model.zmax_factor, "rho_min_used": model.rho_min} if integ.adaptive else {}),
         "method": integ.name,
         "dt": float(dt),
         "t_end": float(t_end),

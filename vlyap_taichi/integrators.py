@@ -98,7 +98,8 @@ def make_rk4_step(
     kink_branch: Callable[..., Any] | None = None,
 ) -> Callable[..., Any]:
     """A ``ti.func`` ``rk4_step(x, Q, p, h, adaptive, zmax, slow)`` for the model ``rhs_jac``
-    (``slow`` = (v_slow, rho_slow, t_cross), the low-speed floor of :class:`Integrator`).
+    (``slow`` = (v_slow, rho_slow, t_cross, rho_min): the low-speed floor of :class:`Integrator`
+    and the model's ``rho_min``).
 
     Returns ``(x1, Q1, trace_integral, h_used, rho, rq, kinked)``: one classical RK4 step of the
     state and the tangent frame, the integral of tr J over the step with the RK4 weights, the step
@@ -107,7 +108,8 @@ def make_rk4_step(
     exponents), and ``kinked`` = 1 where ``kink_branch(x, p)`` (optional: which branch of the
     model's piecewise terms is active) differs at a stage state or at x1 from the start's, else 0.
     With ``adaptive`` the step is ``h / ceil(h * rho / zmax)``, rho raised to at least
-    ``rho_slow`` while |vx| < min(``v_slow``, ``t_cross`` |dvx/dt|), vx = x[speed_index].
+    ``rho_slow`` while |vx| < min(``v_slow``, ``t_cross`` |dvx/dt|), vx = x[speed_index], and to at
+    least ``rho_min`` always.
 
     ``inertia(p) -> vec(n)`` (optional) gives each state's generalised inertia M_i (kg for
     speeds, kg m^2 for rates); the bound is taken in the energy-scaled coordinates
@@ -166,7 +168,7 @@ def make_rk4_step(
                     kinked = 1
             f, J = rhs_jac(xs, p)
             if stage == 0:
-                rho = spectral_bound(J, p)
+                rho = ti.max(spectral_bound(J, p), slow[3])
                 if ti.static(vi >= 0):
                     av = ti.abs(x[vi])
                     if av < slow[0] and av < slow[2] * ti.abs(f[vi]):

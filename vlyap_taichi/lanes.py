@@ -58,13 +58,14 @@ def select_rows(mask: ti.template(), A: ti.template(), B: ti.template()):
 
 
 def make_rk4_step_lanes(rhs_lanes: Callable[..., Any], n: int, W: int, speed_index: int = -1) -> Callable[..., Any]:
-    """A ``ti.func`` ``(X, Q, P, h, adaptive, zmax, Sc, v_slow, rho_slow, t_cross) -> (X1, Q1,
+    """A ``ti.func`` ``(X, Q, P, h, adaptive, zmax, Sc, v_slow, rho_slow, t_cross, rho_min) -> (X1, Q1,
     trace_integral, h_used, rq)``: one classical RK4 step of W points. ``h`` is a scalar [s]
     (fixed step) or, with ``adaptive`` (static), each lane's remaining time in its output step
     (W,): each lane then takes h / ceil(h * rho / zmax) where h * rho > zmax, rho being the
     energy-scaled spectral-radius bound of :func:`spectral_bound_lanes` at its start state
     (scalings Sc), at least rho_slow while |vx| < min(v_slow, t_cross |dvx/dt|) (the low-speed
-    floor of :class:`~vlyap_taichi.integrators.Integrator`); ``rq`` (n, W) are the start frame's
+    floor of :class:`~vlyap_taichi.integrators.Integrator`) and at least the model's rho_min;
+    ``rq`` (n, W) are the start frame's
     Rayleigh quotients q_j^T J q_j, as the one-point adaptive step computes."""
     nn = n * n
     vi = speed_index
@@ -110,6 +111,7 @@ def make_rk4_step_lanes(rhs_lanes: Callable[..., Any], n: int, W: int, speed_ind
         v_slow: ti.f64,
         rho_slow: ti.f64,
         t_cross: ti.f64,
+        rho_min: ti.f64,
     ):
         """One RK4 step [s] of x' = f(x), Q' = J(x) Q for W lanes; four (f, J) evaluations."""
         Xs = X
@@ -125,6 +127,7 @@ def make_rk4_step_lanes(rhs_lanes: Callable[..., Any], n: int, W: int, speed_ind
             if ti.static(adaptive):
                 if stage == 0:
                     rho = spectral_bound_lanes(JJ, Sc)
+                    rho = ti.select(rho < rho_min, rho_min, rho)
                     if ti.static(vi >= 0):
                         av = ti.abs(X[vi, :])
                         floor = (av < v_slow) & (av < t_cross * ti.abs(F[vi, :])) & (rho < rho_slow)
@@ -211,6 +214,7 @@ def build_advance_lanes(model: Any, W: int) -> Any:
         v_slow: ti.f64,
         rho_slow: ti.f64,
         t_cross: ti.f64,
+        rho_min: ti.f64,
         nbis: ti.i32,
         pend: ti.types.ndarray(dtype=ti.f64, ndim=2),
     ):
@@ -237,7 +241,7 @@ def build_advance_lanes(model: Any, W: int) -> Any:
                 failed_at = ti.Vector([-1 for _ in ti.static(range(W))], ti.i32)
                 done = ti.Vector.zero(ti.i32, W)
                 for s in range(nsteps):
-                    X1, Q1, dtr, _h, _rq = step(X, Qm, Pm, dt, False, zmax, Qm, 0.0, 0.0, 0.0)
+                    X1, Q1, dtr, _h, _rq = step(X, Qm, Pm, dt, False, zmax, Qm, 0.0, 0.0, 0.0, 0.0)
                     ok = alive
                     for a in ti.static(range(n)):
                         ok &= ti.abs(X1[a, :]) <= big
@@ -344,6 +348,7 @@ def build_advance_lanes_adaptive(model: Any, W: int) -> Any:
         v_slow: ti.f64,
         rho_slow: ti.f64,
         t_cross: ti.f64,
+        rho_min: ti.f64,
         nbis: ti.i32,
         pend: ti.types.ndarray(dtype=ti.f64, ndim=2),
     ):
@@ -387,7 +392,7 @@ def build_advance_lanes_adaptive(model: Any, W: int) -> Any:
                 it = 0
                 while active.sum() > 0:
                     it += 1
-                    X1, Q1, dtr, h, rq = step(X, Qm, Pm, t_rem, True, zmax, Sc, v_slow, rho_slow, t_cross)
+                    X1, Q1, dtr, h, rq = step(X, Qm, Pm, t_rem, True, zmax, Sc, v_slow, rho_slow, t_cross, rho_min)
                     Qn, nrm = gram_schmidt(Q1)
                     ok = active
                     for a in ti.static(range(n)):

@@ -116,11 +116,12 @@ def _build_advance(model: Model, adaptive: bool) -> Any:
         v_slow: ti.f64,
         rho_slow: ti.f64,
         t_cross: ti.f64,
+        rho_min: ti.f64,
         nbis: ti.i32,
         pend: ti.types.ndarray(dtype=ti.f64, ndim=2),
     ):
         ti.loop_config(block_dim=8)
-        slow = ti.Vector([v_slow, rho_slow, t_cross], ti.f64)
+        slow = ti.Vector([v_slow, rho_slow, t_cross, rho_min], ti.f64)
         for t in range(idx.shape[0]):
             i = idx[t]
             if status[i] == 0:
@@ -441,7 +442,8 @@ class LyapunovRun:
             self._done, self._diag_f, self._diag_i, self._params, self._case, ids,
             self.steps, nsteps, self.dt, self.renorm, self.integrator.zmax * self.model.zmax_factor,
             self.integrator.max_substeps,
-            self.integrator.v_slow, self.integrator.rho_slow, self.integrator.t_cross, self.integrator.kink_bisections,
+            self.integrator.v_slow, self.integrator.rho_slow, self.integrator.t_cross,
+            self.model.rho_min if self.integrator.adaptive else 0.0, self.integrator.kink_bisections,
             self._pend,
         )  # fmt: skip
 

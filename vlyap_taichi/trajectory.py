@@ -45,6 +45,7 @@ def _build(model: Model) -> Any:
         v_slow: ti.f64,
         rho_slow: ti.f64,
         t_cross: ti.f64,
+        rho_min: ti.f64,
     ):
         for i in range(x0.shape[0]):
             p = ti.Vector([params[k] for k in ti.static(range(P))], ti.f64)
@@ -57,7 +58,7 @@ def _build(model: Model) -> Any:
                 t_rem = dt  # sub-steps as in rk4-rho: h * spectral bound <= zmax (stiff wheel modes)
                 while st == 0 and t_rem > 1e-12 * dt:
                     x1, _Q1, _tr, h, _rho, _rq, _k = rk4_step(
-                        xv, Q0, p, t_rem, True, zmax, ti.Vector([v_slow, rho_slow, t_cross], ti.f64)
+                        xv, Q0, p, t_rem, True, zmax, ti.Vector([v_slow, rho_slow, t_cross, rho_min], ti.f64)
                     )
                     t_rem -= h
                     for a in ti.static(range(n)):
@@ -130,6 +131,7 @@ def trajectories(
             RK4_RHO.v_slow if zmax > 0 else 0.0,
             RK4_RHO.rho_slow,
             RK4_RHO.t_cross,
+            model.rho_min if zmax > 0 else 0.0,
         )
     t = np.arange(nsamples) * every * dt
     return Trajectories(t, out, status, tuple(model.state_names))

@@ -34,6 +34,9 @@ class Model:
     #: the adaptive method's zmax is multiplied by this for the model (5-DOF: 0.5, for its stiff
     #: wheel-spin modes; measured in README, "Choosing the method")
     zmax_factor: float = 1.0
+    #: the adaptive method's spectral bound is at least this [1/s] for the model (5-DOF: 400, so
+    #: sub-steps of <= 1.25 ms through spins whose saturated tyres hide their fast dynamics from rho)
+    rho_min: float = 0.0
     description: str = ""
     reference: str = ""
 

@@ -90,6 +90,7 @@ MODEL = Model(
     kink_branch=kink_branch_5dof,
     speed_index=2,
     zmax_factor=0.5,
+    rho_min=400.0,
     description="5-DOF single-track (lateral, yaw, longitudinal, front and rear wheel spin)",
     reference="paper eqs. (3)-(8)",
 )
