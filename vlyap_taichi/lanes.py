@@ -127,11 +127,14 @@ def make_rk4_step_lanes(rhs_lanes: Callable[..., Any], n: int, W: int, speed_ind
             if ti.static(adaptive):
                 if stage == 0:
                     rho = spectral_bound_lanes(JJ, Sc)
-                    rho = ti.select(rho < rho_min, rho_min, rho)
+                    # the floor of the bound per lane, applied by one select (two selects in a row
+                    # left part of the loop scalar: 408 <2 x double> ops in the optimised IR against 52)
+                    lowest = ti.Vector([rho_min for _ in ti.static(range(W))], ti.f64)
                     if ti.static(vi >= 0):
                         av = ti.abs(X[vi, :])
-                        floor = (av < v_slow) & (av < t_cross * ti.abs(F[vi, :])) & (rho < rho_slow)
-                        rho = ti.select(floor, rho_slow, rho)
+                        slow = (av < v_slow) & (av < t_cross * ti.abs(F[vi, :]))
+                        lowest = ti.select(slow, ti.max(rho_slow, rho_min), rho_min)
+                    rho = ti.select(rho < lowest, lowest, rho)
                     over = rho * h > zmax  # equal sub-steps that land on the end of the output step
                     hh = ti.select(over, h / ti.ceil(rho * h / zmax), h)
                     for j in ti.static(range(n)):
