@@ -52,6 +52,24 @@ def lane_sum(terms: ti.template()):
 
 
 @ti.func
+def gather_rows(a: ti.template(), pt: ti.template(), rows: ti.template()):
+    """The lane matrix (rows, W) of a[pt[lane], r], r < rows, for a per-point array a (N, >= rows)."""
+    return ti.Matrix([[a[pt[lane], r] for lane in ti.static(range(pt.n))] for r in ti.static(range(rows))])
+
+
+@ti.func
+def gather_col(a: ti.template(), pt: ti.template(), col: ti.template()):
+    """The lane vector (W,) of a[pt[lane], col] for a per-point array a (N, > col)."""
+    return ti.Vector([a[pt[lane], col] for lane in ti.static(range(pt.n))])
+
+
+@ti.func
+def gather(a: ti.template(), pt: ti.template()):
+    """The lane vector (W,) of a[pt[lane]] for a per-point array a (N,)."""
+    return ti.Vector([a[pt[lane]] for lane in ti.static(range(pt.n))])
+
+
+@ti.func
 def select_rows(mask: ti.template(), A: ti.template(), B: ti.template()):
     """Row by row, A's lanes where mask is set, else B's (A, B (rows, W), mask (W,))."""
     return ti.Matrix.rows([ti.select(mask, A[r, :], B[r, :]) for r in ti.static(range(A.n))])
@@ -230,17 +248,17 @@ def build_advance_lanes(model: Any, W: int) -> Any:
                 Pm = ti.Matrix(
                     [[params[case[pt[lane]], k] for lane in ti.static(range(W))] for k in ti.static(range(P))]
                 )
-                X = ti.Matrix([[x[pt[lane], a] for lane in ti.static(range(W))] for a in ti.static(range(n))])
+                X = gather_rows(x, pt, n)
                 Qm = ti.Matrix(
                     [[Q[pt[lane], r // n, r % n] for lane in ti.static(range(W))] for r in ti.static(range(nn))]
                 )
-                lg = ti.Matrix([[acc[pt[lane], a] for lane in ti.static(range(W))] for a in ti.static(range(n))])
-                prod = ti.Matrix([[pend[pt[lane], a] for lane in ti.static(range(W))] for a in ti.static(range(n))])
-                tr = ti.Vector([trace[pt[lane]] for lane in ti.static(range(W))])
-                vmin = ti.Vector([diag_f[pt[lane], 0] for lane in ti.static(range(W))])
-                hmin = ti.Vector([diag_f[pt[lane], 1] for lane in ti.static(range(W))])
-                flips = ti.Vector([diag_i[pt[lane], 0] for lane in ti.static(range(W))], ti.i64)
-                nrk = ti.Vector([diag_i[pt[lane], 1] for lane in ti.static(range(W))], ti.i64)
+                lg = gather_rows(acc, pt, n)
+                prod = gather_rows(pend, pt, n)
+                tr = gather(trace, pt)
+                vmin = gather_col(diag_f, pt, 0)
+                hmin = gather_col(diag_f, pt, 1)
+                flips = gather_col(diag_i, pt, 0)
+                nrk = gather_col(diag_i, pt, 1)
                 failed_at = ti.Vector([-1 for _ in ti.static(range(W))], ti.i32)
                 done = ti.Vector.zero(ti.i32, W)
                 for s in range(nsteps):
@@ -371,20 +389,20 @@ def build_advance_lanes_adaptive(model: Any, W: int) -> Any:
                         sq = ti.sqrt(inertia(ti.Vector([Pm[k, lane] for k in ti.static(range(P))], ti.f64)))
                         for k in ti.static(range(nn)):
                             Sc[k, lane] = sq[k // n] / sq[k % n]
-                X = ti.Matrix([[x[pt[lane], a] for lane in ti.static(range(W))] for a in ti.static(range(n))])
+                X = gather_rows(x, pt, n)
                 Qm = ti.Matrix(
                     [[Q[pt[lane], r // n, r % n] for lane in ti.static(range(W))] for r in ti.static(range(nn))]
                 )
-                quad = ti.Matrix([[acc[pt[lane], a] for lane in ti.static(range(W))] for a in ti.static(range(n))])
-                lg = ti.Matrix([[acc_gs[pt[lane], a] for lane in ti.static(range(W))] for a in ti.static(range(n))])
-                zc = ti.Matrix([[zcol[pt[lane], a] for lane in ti.static(range(W))] for a in ti.static(range(n))])
-                tr = ti.Vector([trace[pt[lane]] for lane in ti.static(range(W))])
-                vmin = ti.Vector([diag_f[pt[lane], 0] for lane in ti.static(range(W))])
-                hmin = ti.Vector([diag_f[pt[lane], 1] for lane in ti.static(range(W))])
-                hprev = ti.Vector([diag_f[pt[lane], 2] for lane in ti.static(range(W))])
-                flips = ti.Vector([diag_i[pt[lane], 0] for lane in ti.static(range(W))], ti.i64)
-                nrk = ti.Vector([diag_i[pt[lane], 1] for lane in ti.static(range(W))], ti.i64)
-                pos = ti.Vector([steps_done[pt[lane]] for lane in ti.static(range(W))], ti.i32)
+                quad = gather_rows(acc, pt, n)
+                lg = gather_rows(acc_gs, pt, n)
+                zc = gather_rows(zcol, pt, n)
+                tr = gather(trace, pt)
+                vmin = gather_col(diag_f, pt, 0)
+                hmin = gather_col(diag_f, pt, 1)
+                hprev = gather_col(diag_f, pt, 2)
+                flips = gather_col(diag_i, pt, 0)
+                nrk = gather_col(diag_i, pt, 1)
+                pos = gather(steps_done, pt)
                 st = ti.Vector.zero(ti.i32, W)
                 failed_at = ti.Vector([-1 for _ in ti.static(range(W))], ti.i32)
                 done = ti.Vector.zero(ti.i32, W)

@@ -499,7 +499,7 @@ class LyapunovRun:
             _KERNELS[key](self._x, self._Q, self._params, self._case, rq)
             acc = acc + 0.5 * self._diag_f.to_numpy()[:, 2:3] * rq
             resolved = self._zcol.to_numpy() <= Z_RESOLVED
-            logs = np.where(resolved, self._gs_logs(), acc)
+            logs = np.where(resolved, self._acc_gs.to_numpy(), acc)
         elif self.renorm == 1:
             logs = acc
         else:
@@ -513,15 +513,11 @@ class LyapunovRun:
         trm = np.where(bad, np.nan, trm)
         return Snapshot(T, spec, trm, status)
 
-    def _gs_logs(self) -> np.ndarray:
-        """Adaptive method: the summed ln of the Gram-Schmidt norms."""
-        return self._acc_gs.to_numpy()
-
     def gs_spectrum(self) -> np.ndarray:
         """Adaptive method only: the exponents from the Gram-Schmidt log norms (the discrete-QR
         estimate), for comparison with the continuous-QR quadrature that the method reports."""
         T = self.steps * self.dt
-        spec = -np.sort(-self._gs_logs() / T / math.log(self.log_base), axis=1)
+        spec = -np.sort(-self._acc_gs.to_numpy() / T / math.log(self.log_base), axis=1)
         spec[self._status.to_numpy() != STATUS_OK] = np.nan
         return spec
 
