@@ -4,6 +4,7 @@
     python benchmarks/convergence.py 5:low:paper:150 5:high:fig3:150     # 150 random points (seed 42)
     python benchmarks/convergence.py 5:low:paper:150 --json out.jsonl
     python benchmarks/convergence.py 5:low:paper:150 --kink-bisections 0    # without kink landing
+    python benchmarks/convergence.py 3:low:paper --zmax 1.5                 # another zmax
 
 Each case is DOF:ROAD:GRID[:SAMPLE] with GRID ``paper`` (81 x 51, vx0 = 30 m/s) or ``fig3``
 (41 x 31, vx0 = 40 m/s); SAMPLE draws that many points with ``numpy.random.default_rng(42)``
@@ -32,7 +33,7 @@ KEYS = (
 )  # fmt: skip
 
 
-def one_case(spec: str, kink_bisections: int | None = None) -> dict:
+def one_case(spec: str, kink_bisections: int | None = None, zmax: float | None = None) -> dict:
     dof, road, gridname, *rest = spec.split(":")
     grid, vx0 = GRIDS[gridname]
     sample = int(rest[0]) if rest else 0
@@ -42,8 +43,9 @@ def one_case(spec: str, kink_bisections: int | None = None) -> dict:
         kw["points"] = pts[np.random.default_rng(42).choice(len(pts), sample, replace=False)]
     else:
         kw["grid"] = grid
-    if kink_bisections is not None:
-        kw["method"] = dataclasses.replace(RK4_RHO, kink_bisections=kink_bisections)
+    changes = {k: v for k, v in (("kink_bisections", kink_bisections), ("zmax", zmax)) if v is not None}
+    if changes:
+        kw["method"] = dataclasses.replace(RK4_RHO, **changes)
     coarse, _, summary = converge(**kw)
     return {"case": spec, "integrator": coarse.meta["integrator"]} | {k: summary[k] for k in KEYS}
 
@@ -53,10 +55,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("cases", nargs="+", help="DOF:ROAD:GRID[:SAMPLE], e.g. 3:low:paper or 5:high:fig3:150")
     ap.add_argument("--json", default=None, help="append one JSON line per case here")
     ap.add_argument("--kink-bisections", type=int, default=None, help="override the default method's (0: no landing)")
+    ap.add_argument("--zmax", type=float, default=None, help="override the method's zmax (times the model's factor)")
     a = ap.parse_args(argv)
     for spec in a.cases:
         t0 = time.perf_counter()
-        row = one_case(spec, a.kink_bisections) | {"created": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "total_s": 0.0}
+        row = one_case(spec, a.kink_bisections, a.zmax)
+        row |= {"created": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "total_s": 0.0}
         row["total_s"] = time.perf_counter() - t0
         print(
             f"{spec}: lle {100 * row['share_lle_within']:.2f} %  sum {100 * row['share_sum_within']:.2f} %  "

@@ -9,13 +9,27 @@ from vlyap_taichi.api import compute, converge
 from vlyap_taichi.grid import Grid
 from vlyap_taichi.integrators import RK4, RK4_RHO
 from vlyap_taichi.lyapunov import lyapunov_spectrum
-from vlyap_taichi.models import linear_model
+from vlyap_taichi.models import VEHICLE_MODELS, linear_model
 
 
 def stiff_matrix(angle=np.deg2rad(10.0)):
     c, s = np.cos(angle), np.sin(angle)
     R = np.array([[c, -s], [s, c]])
     return R @ np.diag([-1.0, -1000.0]) @ R.T
+
+
+def test_every_models_zmax_inside_rk4s_monotone_range():
+    """With h * rho <= zmax_used (the method's zmax times the model's zmax_factor), RK4's
+    amplification factor R(z) = 1 + z + z^2/2 + z^3/6 of every real mode z = h*lambda in
+    [-zmax_used, 0] is positive and increasing in z: each mode contracts, none overtakes a slower
+    one. R' has one real root, z* = -1.596 (np.roots); a zmax_used beyond it fails here."""
+    zstar = min(r.real for r in np.roots([1 / 6, 1 / 2, 1, 1]) if abs(r.imag) < 1e-12)
+    assert -1.6 < zstar < -1.59
+    for dof, model in VEHICLE_MODELS.items():
+        zu = RK4_RHO.zmax * model.zmax_factor
+        z = np.linspace(-zu, 0.0, 2001)
+        amp = 1 + z + z**2 / 2 + z**3 / 6
+        assert zu < -zstar and (amp > 0).all() and (np.diff(amp) > 0).all(), dof
 
 
 def test_stiff_linear_system():

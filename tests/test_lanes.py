@@ -67,11 +67,11 @@ def test_adaptive_lanes_kernel_equals_one_point_adaptive_kernel(dof, road):
     x0 = np.stack([full_states(pts[i : i + 1], model.n, 30.0, mps[case[i]])[0] for i in range(N)])
     x0[5, 0] = 1e305  # fails (non-finite) at its first step
     integ = dataclasses.replace(RK4_RHO, kink_bisections=0)  # kink landing runs in the one-point kernel only
-    if dof == 3:  # zmax = 0.5: a car at rest from the start (tyre modes ~380 1/s, below the low-speed
+    if dof == 3:  # zmax used 0.5: a car at rest from the start (tyre modes ~380 1/s, below the low-speed
         # floor of 400 1/s) needs 8 sub-steps per output step, more than the limit of 6 ...
         x0[6] = [0.0, 0.0, 0.3]
         x0[7] = [0.0, 0.0, 2.5]  # ... and a slow one (above v_slow) 2
-        integ = dataclasses.replace(integ, zmax=0.5, max_substeps=6)
+        integ = dataclasses.replace(integ, zmax=0.5 / model.zmax_factor, max_substeps=6)
 
     def run(lanes):
         r = LyapunovRun(model, x0, pvec, case=case, dt=0.01, integrator=integ, lanes=lanes)

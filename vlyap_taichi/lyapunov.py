@@ -449,14 +449,14 @@ class LyapunovRun:
 
     def _live(self) -> np.ndarray:
         """Indices of the points still running, in the order the kernel should group them: for the
-        adaptive lane kernel sorted by the sub-steps each took in the previous chunk, so that
-        lane-mates cost alike (a thread runs as long as its slowest lane; results do not depend
-        on the grouping)."""
+        adaptive lane kernel sorted by the sub-steps each took in the previous chunk, costliest
+        first, so that lane-mates cost alike (a thread runs as long as its slowest lane) and the
+        threads' last groups are short (results do not depend on the grouping)."""
         live = np.flatnonzero(self._status.to_numpy() == STATUS_OK).astype(np.int32)
         if self._lanes and self.integrator.adaptive:
             nrk = self._diag_i.to_numpy()[:, 1]
             if self._order is not None:
-                live = live[np.argsort((nrk - self._order)[live], kind="stable")]
+                live = live[np.argsort(-(nrk - self._order)[live], kind="stable")]
             self._order = nrk
         return live
 

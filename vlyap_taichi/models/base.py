@@ -31,8 +31,9 @@ class Model:
     #: optional ``ti.func`` ``(x, p) -> i32``: which branch of the model's piecewise terms (max,
     #: |.|, sgn) is active; the adaptive kernel lands its sub-steps on the kinks where it changes
     kink_branch: Callable[..., Any] | None = field(default=None, repr=False)
-    #: the adaptive method's zmax is multiplied by this for the model (5-DOF: 0.5, for its stiff
-    #: wheel-spin modes; measured in README, "Choosing the method")
+    #: the adaptive method's zmax is multiplied by this for the model (3-DOF: 1.5, still inside
+    #: RK4's monotone range |z| <= 1.596, fewer sub-steps for its resting cars; 5-DOF: 0.5, for its
+    #: stiff wheel-spin modes; measured in README, "Choosing the method")
     zmax_factor: float = 1.0
     #: the adaptive method's spectral bound is at least this [1/s] for the model (5-DOF: 400, so
     #: sub-steps of <= 1.25 ms through spins whose saturated tyres hide their fast dynamics from rho)

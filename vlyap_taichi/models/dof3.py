@@ -52,6 +52,7 @@ MODEL = Model(
     rhs_jac=rhs_3dof,
     rhs_jac_lanes=rhs_3dof_lanes,
     speed_index=2,
+    zmax_factor=1.5,  # h * rho <= 1.5: RK4 still positive and monotone; 1.10 instead of 1.17 sub-steps (low road)
     description="3-DOF single-track (lateral, yaw, longitudinal)",
     reference="paper eq. (2), slip angles eq. (7) with sgn factors",
 )
