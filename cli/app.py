@@ -220,12 +220,15 @@ def opt_renorm() -> Any:
 
 def opt_method() -> Any:
     from vlyap_taichi.api import DEFAULT_METHOD
+    from vlyap_taichi.integrators import RK4_RHO
+    from vlyap_taichi.models import VEHICLE_MODELS
 
+    zmax = ", ".join(f"{dof}-DOF {RK4_RHO.zmax * m.zmax_factor:g}" for dof, m in sorted(VEHICLE_MODELS.items()))
     return typer.Option(
         DEFAULT_METHOD,
         "--method",
-        help="Integrator: rk4-rho (RK4 sub-steps with h * spectral bound of J <= 1, resolving the stiff "
-        "wheel-spin and low-speed modes) or rk4 (fixed step dt, the paper's procedure).",
+        help=f"Integrator: rk4-rho (RK4 sub-steps with h * spectral bound of J <= zmax: {zmax}; resolving the "
+        "stiff wheel-spin and low-speed modes) or rk4 (fixed step dt, the paper's procedure).",
     )
 
 
