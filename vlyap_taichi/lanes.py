@@ -70,6 +70,18 @@ def gather(a: ti.template(), pt: ti.template()):
 
 
 @ti.func
+def gather_frame(Q: ti.template(), pt: ti.template(), n: ti.template()):
+    """The lane matrix (n*n, W) of the tangent frames Q[pt[lane]] (N, n, n), row r*n + c = Q[., r, c]."""
+    return ti.Matrix([[Q[pt[lane], r // n, r % n] for lane in ti.static(range(pt.n))] for r in ti.static(range(n * n))])
+
+
+@ti.func
+def gather_params(params: ti.template(), case: ti.template(), pt: ti.template(), P: ti.template()):
+    """The lane matrix (P, W) of each lane's parameter row params[case[pt[lane]]]."""
+    return ti.Matrix([[params[case[pt[lane]], k] for lane in ti.static(range(pt.n))] for k in ti.static(range(P))])
+
+
+@ti.func
 def select_rows(mask: ti.template(), A: ti.template(), B: ti.template()):
     """Row by row, A's lanes where mask is set, else B's (A, B (rows, W), mask (W,))."""
     return ti.Matrix.rows([ti.select(mask, A[r, :], B[r, :]) for r in ti.static(range(A.n))])
@@ -245,13 +257,9 @@ def build_advance_lanes(model: Any, W: int) -> Any:
             pt = ti.Vector([idx[ti.min(t * W + lane, M - 1)] for lane in ti.static(range(W))], ti.i32)
             alive = ti.Vector([status[pt[lane]] == 0 and t * W + lane < M for lane in ti.static(range(W))], ti.i32)
             if alive.sum() > 0:
-                Pm = ti.Matrix(
-                    [[params[case[pt[lane]], k] for lane in ti.static(range(W))] for k in ti.static(range(P))]
-                )
+                Pm = gather_params(params, case, pt, P)
                 X = gather_rows(x, pt, n)
-                Qm = ti.Matrix(
-                    [[Q[pt[lane], r // n, r % n] for lane in ti.static(range(W))] for r in ti.static(range(nn))]
-                )
+                Qm = gather_frame(Q, pt, n)
                 lg = gather_rows(acc, pt, n)
                 prod = gather_rows(pend, pt, n)
                 tr = gather(trace, pt)
@@ -380,9 +388,7 @@ def build_advance_lanes_adaptive(model: Any, W: int) -> Any:
             pt = ti.Vector([idx[ti.min(t * W + lane, M - 1)] for lane in ti.static(range(W))], ti.i32)
             alive = ti.Vector([status[pt[lane]] == 0 and t * W + lane < M for lane in ti.static(range(W))], ti.i32)
             if alive.sum() > 0:
-                Pm = ti.Matrix(
-                    [[params[case[pt[lane]], k] for lane in ti.static(range(W))] for k in ti.static(range(P))]
-                )
+                Pm = gather_params(params, case, pt, P)
                 Sc = ti.Matrix.one(ti.f64, nn, W)  # energy scaling s_r / s_c of the spectral bound
                 if ti.static(has_inertia):
                     for lane in ti.static(range(W)):
@@ -390,9 +396,7 @@ def build_advance_lanes_adaptive(model: Any, W: int) -> Any:
                         for k in ti.static(range(nn)):
                             Sc[k, lane] = sq[k // n] / sq[k % n]
                 X = gather_rows(x, pt, n)
-                Qm = ti.Matrix(
-                    [[Q[pt[lane], r // n, r % n] for lane in ti.static(range(W))] for r in ti.static(range(nn))]
-                )
+                Qm = gather_frame(Q, pt, n)
                 quad = gather_rows(acc, pt, n)
                 lg = gather_rows(acc_gs, pt, n)
                 zc = gather_rows(zcol, pt, n)
