@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any, NoReturn, TextIO
 
 EXIT_USAGE = 2
+EXIT_FAILED = 1
 EXIT_INTERRUPTED = 130
 
 
@@ -37,6 +38,13 @@ def known_errors() -> tuple[type[BaseException], ...]:
     from vlyap_taichi.study import StudyError
 
     return (InputError, GridError, ParameterError, ResultError, BackendError, PlotError, StudyError, CLIError)
+
+
+def failures() -> tuple[type[BaseException], ...]:
+    """Failures of the machinery under a valid job (a Dask scheduler lost): one line, exit code 1."""
+    from vlyap_taichi.cluster import ClusterError
+
+    return (ClusterError,)
 
 
 def check_writable(path: Path) -> None:

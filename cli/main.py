@@ -8,7 +8,7 @@ import typer
 
 from . import commands  # noqa: F401  (registers every command on the app)
 from .app import app
-from .common import EXIT_INTERRUPTED, EXIT_USAGE, known_errors, log
+from .common import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE, failures, known_errors, log
 
 
 def _is_usage_error(exc: BaseException) -> bool:
@@ -17,7 +17,8 @@ def _is_usage_error(exc: BaseException) -> bool:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point: one-line errors with exit code 2, Ctrl-C exits 130, no tracebacks for users."""
+    """Entry point: one-line errors with exit code 2 (bad input) or 1 (a cluster that failed under the
+    job), Ctrl-C exits 130, no tracebacks for users."""
     try:
         rv = app(args=argv, standalone_mode=False, prog_name="vlyap")
     except typer.Exit as exc:
@@ -28,6 +29,9 @@ def main(argv: list[str] | None = None) -> int:
     except known_errors() as exc:
         log(f"vlyap: error: {exc}")
         return EXIT_USAGE
+    except failures() as exc:
+        log(f"vlyap: error: {exc}")
+        return EXIT_FAILED
     except Exception as exc:
         if _is_usage_error(exc):
             msg = " ".join(exc.format_message().split())

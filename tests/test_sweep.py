@@ -1,5 +1,5 @@
 """Sweeps: value parsing, one launch over cases x points equal to separate runs, metrics, resume
-bit for bit, refusal of a changed parameter set, the CLI, figures, Dask, NetCDF and the GPU."""
+bit for bit, refusal of a changed parameter set, the CLI, figures, NetCDF and the GPU (Dask: test_sweep_cluster.py)."""
 
 import dataclasses
 import hashlib
@@ -437,25 +437,6 @@ def test_netcdf_round_trip(tmp_path):
     assert ds["stable_area"].attrs["units"] == "m/s*rad/s"
     assert json.loads(ds.attrs["meta"])["format"] == "vlyap-sweep"
     ds.close()
-
-
-def test_dask_local_cluster_identical(tmp_path):
-    """Chunks on a LocalCluster with 2 worker processes give the in-process dataset, bit for bit."""
-    pytest.importorskip("distributed")
-    from distributed import LocalCluster
-
-    spec = small_spec()
-    local = sw.run_sweep(spec, tmp_path / "local", chunk_cases=1)
-    with LocalCluster(n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None) as cluster:
-        remote = sw.run_sweep(spec, tmp_path / "dask", chunk_cases=1, scheduler=cluster.scheduler_address)
-        cli = ["sweep", "--vx0", "20,30", "--delta", "0:0.02:2", *TINY_CLI, "--no-figures", "--chunk-cases", "2"]
-        assert main([*cli, "--scheduler", cluster.scheduler_address, "--out", str(tmp_path / "cli")]) == 0
-    assert sha(tmp_path / "cli" / "sweep.npz") == sha(local.path)
-    assert remote.computed == [0, 1, 2, 3]
-    assert sha(remote.path) == sha(local.path)
-    man = json.loads((tmp_path / "dask" / "manifest.json").read_text())
-    assert len({c["pid"] for c in man["cases"]}) == 2 and os.getpid() not in {c["pid"] for c in man["cases"]}
-    assert man["runs"][-1]["scheduler"] == cluster.scheduler_address
 
 
 _GPU_SCRIPT = """

@@ -67,6 +67,11 @@ def current() -> dict[str, object]:
     }
 
 
+def initialised() -> bool:
+    """Whether Taichi has been initialised in this process (by :func:`init`)."""
+    return "arch" in _state
+
+
 def ensure() -> str:
     """Initialise with the defaults if nobody has yet; return the arch in use."""
     return str(_state["arch"]) if "arch" in _state else init()

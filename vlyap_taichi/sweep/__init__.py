@@ -22,7 +22,7 @@ The names below are this package's interface; import them from ``vlyap_taichi.sw
 from __future__ import annotations
 
 from ..settings import model_numbers
-from .cluster import connect, run_on_dask
+from .cluster import cluster_chunk_cases, connect, run_on_dask
 from .critical import brackets, run_refine_param
 from .dataset import (
     METRICS,
@@ -77,6 +77,7 @@ __all__ = [
     "available_memory",
     "bytes_per_point",
     "compute_cases",
+    "cluster_chunk_cases",
     "connect",
     "dataset_bytes",
     "load_sweep",

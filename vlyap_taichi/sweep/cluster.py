@@ -1,26 +1,37 @@
-"""Chunks of cases on a Dask distributed cluster: :func:`connect` to a scheduler, and
-:func:`run_on_dask`, one task per chunk. ``dask.distributed`` is imported only here, and only
-when a scheduler is given."""
+"""Chunks of cases on a Dask distributed cluster: how many cases one task carries, from the
+cluster's size (:func:`cluster_chunk_cases`), and :func:`run_on_dask`, one task per chunk.
+The connection, the workers' set-up and the faults are :mod:`vlyap_taichi.cluster`'s."""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import Any
 
-from .parse import SweepError
+from ..cluster import ClusterInfo, connect, run_tasks, tasks_wanted
+from .schedule import auto_chunk_cases
 from .spec import SweepSpec
 
+__all__ = ["MIN_TASK_POINTS", "cluster_chunk_cases", "connect", "run_on_dask"]
 
-def connect(scheduler: str) -> Any:
-    """A ``dask.distributed.Client`` for the scheduler at ``scheduler`` (one-line error if not)."""
-    try:
-        from dask.distributed import Client
-    except ImportError:
-        raise SweepError("--scheduler needs Dask: pip install 'vlyap-taichi[cluster]'") from None
-    try:
-        return Client(scheduler, timeout="20s", set_as_default=False)
-    except (OSError, TimeoutError, ValueError) as exc:
-        raise SweepError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
+#: points a task should carry at least, so that a launch keeps a worker's cores busy and the
+#: task's fixed costs (sending the spec, building the states, reading back) stay small; never
+#: at the price of fewer than 2 tasks per worker thread
+MIN_TASK_POINTS = 4096
+#: the memory taken for a worker without a memory limit (the backend's target then decides)
+UNLIMITED = 1 << 62
+
+
+def cluster_chunk_cases(n_todo: int, points_per_case: int, n: int, arch: str, info: ClusterInfo) -> int:
+    """Cases per task for ``n_todo`` cases of one n-state model: 4 tasks per worker thread, fewer
+    cases-tasks (down to 2 per thread) where that keeps :data:`MIN_TASK_POINTS` points in a task,
+    and never more than one launch may hold in the smallest worker's memory (or the backend's
+    target, :func:`.schedule.auto_chunk_cases`)."""
+    fewest, most = tasks_wanted(info)
+    small = math.ceil(n_todo / most)  # cases per task at `most` tasks
+    large = math.ceil(n_todo / fewest)
+    k = min(max(small, math.ceil(MIN_TASK_POINTS / points_per_case)), large)
+    return max(1, min(k, auto_chunk_cases(points_per_case, n, arch, memory=info.memory or UNLIMITED)))
 
 
 def run_on_dask(
@@ -28,15 +39,15 @@ def run_on_dask(
     compute: Callable[..., list[Any]],
     spec: SweepSpec,
     chunks: list[list[int]],
-    arch: str | None,
+    *,
+    arch: str,
     threads: int | None,
     chunk_steps: int,
+    info: ClusterInfo,
     stored: Callable[[list[Any]], None],
+    log: Callable[[str], None] | None = None,
 ) -> None:
-    """Send each chunk to the cluster as one task ``compute(spec, ids, arch, threads, chunk_steps)``;
-    hand each result to ``stored`` as it comes back."""
-    from dask.distributed import as_completed
-
-    futures = [client.submit(compute, spec, ids, arch or "cpu", threads, chunk_steps, pure=False) for ids in chunks]
-    for fut in as_completed(futures, loop=client.loop):
-        stored(fut.result())
+    """Send each chunk to the cluster as one task ``compute(spec, ids, None, None, chunk_steps)``
+    (Taichi started by the worker); hand each result to ``stored`` as it comes back."""
+    tasks = [(spec, ids, None, None, chunk_steps) for ids in chunks]
+    run_tasks(client, compute, tasks, stored, arch=arch, threads=threads, info=info, log=log)

@@ -20,11 +20,12 @@ from typing import Any
 
 from .. import backend
 from ..api import get_model
+from ..cluster import ClusterInfo, SchedulerLost, session
 from ..grid import full_states
 from ..pipeline import run_cases
 from ..refine import Refinement
 from ..result import Result, atomic_write_bytes
-from .cluster import connect, run_on_dask
+from .cluster import cluster_chunk_cases, run_on_dask
 from .dataset import assemble, dataset_bytes, write_netcdf
 from .parse import SweepError
 from .schedule import auto_chunk_cases, plan_chunks, plan_line
@@ -101,6 +102,26 @@ def _refined_cases(
     return out
 
 
+def _cases_per_chunk(
+    spec: SweepSpec, todo: list[int], chunk_cases: int | None, arch: str, info: ClusterInfo | None
+) -> dict[int, int]:
+    """Cases per launch by DOF: ``chunk_cases`` when given; on a cluster, from its size
+    (:func:`.cluster.cluster_chunk_cases`); in this process, from the memory and the backend."""
+    out = {}
+    for d in spec.dofs:
+        n_d = sum(c.dof == d for c in spec.cases)
+        n_todo = sum(spec.cases[i].dof == d for i in todo)
+        n = get_model(d).n
+        if chunk_cases is not None:
+            k = chunk_cases
+        elif info is not None:
+            k = cluster_chunk_cases(max(n_todo, 1), spec.points_per_case, n, arch, info)
+        else:
+            k = auto_chunk_cases(spec.points_per_case, n, arch)
+        out[d] = min(n_d, k)
+    return out
+
+
 @dataclass
 class SweepRun:
     """What :func:`run_sweep` did: the dataset and the bookkeeping around it."""
@@ -143,10 +164,9 @@ def run_sweep(
     done = sd.done_cases()
     todo = [c.index for c in spec.cases if c.index not in set(done)]
     with contextlib.ExitStack() as stack:
-        client = None
+        client, info = None, None
         if scheduler is not None and todo:  # connect before anything is written
-            client = connect(scheduler)
-            stack.callback(client.close)
+            client, info = stack.enter_context(session(scheduler))
         sd.create()
         assert sd.manifest is not None
         for entry in sd.manifest["cases"]:  # the files are the truth (a kill may have beaten the manifest)
@@ -155,11 +175,7 @@ def run_sweep(
             arch_name = backend.init(arch, threads) if arch is not None else backend.ensure()
         else:
             arch_name = arch or "cpu"
-        per_dof = {d: sum(c.dof == d for c in spec.cases) for d in spec.dofs}
-        chunks_by_dof = {
-            d: min(per_dof[d], chunk_cases or auto_chunk_cases(spec.points_per_case, get_model(d).n, arch_name))
-            for d in spec.dofs
-        }
+        chunks_by_dof = _cases_per_chunk(spec, todo, chunk_cases, arch_name, info)
         chunks = plan_chunks(spec, todo, chunks_by_dof)
         run_entry: dict[str, Any] = {
             "started": utc_now(),
@@ -171,7 +187,7 @@ def run_sweep(
             "arch": arch_name,
         }
         if log is not None:
-            log(plan_line(spec, done, todo, chunks_by_dof, scheduler))
+            log(plan_line(spec, done, todo, chunks_by_dof, scheduler, len(chunks), info))
         n_total = len(spec.cases)
         finished = len(done)
         kernel_s = 0.0
@@ -193,7 +209,16 @@ def run_sweep(
             for ids in chunks:
                 stored(compute_cases(spec, ids, arch, threads, chunk_steps, within(finished, len(ids))))
         elif chunks:
-            run_on_dask(client, compute_cases, spec, chunks, arch, threads, chunk_steps, stored)
+            try:
+                run_on_dask(
+                    client, compute_cases, spec, chunks, arch=arch_name, threads=threads, chunk_steps=chunk_steps,
+                    info=info, stored=stored, log=log,
+                )  # fmt: skip
+            except SchedulerLost:
+                raise SchedulerLost(
+                    f"lost the Dask scheduler at {scheduler} after {finished} of {n_total} cases; "
+                    f"they are stored in {sd.path}; rerun to resume"
+                ) from None
         run_entry["finished"] = utc_now()
         sd.manifest["runs"].append(run_entry)
 

@@ -6,9 +6,13 @@ from __future__ import annotations
 
 import os
 from collections.abc import Iterable
+from typing import TYPE_CHECKING
 
 from ..api import get_model
 from .spec import SweepSpec
+
+if TYPE_CHECKING:
+    from ..cluster import ClusterInfo
 
 #: points per launch aimed at: far more than the CPU needs to stay busy (smaller chunks lose
 #: less work to an interruption); on a GPU as many as memory allows up to this
@@ -61,8 +65,17 @@ def plan_chunks(spec: SweepSpec, todo: Iterable[int], chunk_cases: int | dict[in
     return chunks
 
 
-def plan_line(spec: SweepSpec, done: list[int], todo: list[int], chunks: dict[int, int], scheduler: str | None) -> str:
-    """The line printed before a sweep runs: cases, what is done, where, and the launches."""
+def plan_line(
+    spec: SweepSpec,
+    done: list[int],
+    todo: list[int],
+    chunks: dict[int, int],
+    scheduler: str | None,
+    n_tasks: int = 0,
+    cluster: ClusterInfo | None = None,
+) -> str:
+    """The line printed before a sweep runs: cases, what is done, where, the launches and, on a
+    cluster, how many tasks go to how many workers."""
     per = spec.points_per_case
     parts = []
     for d, k in chunks.items():
@@ -70,6 +83,8 @@ def plan_line(spec: SweepSpec, done: list[int], todo: list[int], chunks: dict[in
         mib = k * per * bytes_per_point(n) / 2**20
         parts.append(f"{d}-DOF {k} case(s) = {k * per:,} points (~{mib:.1f} MiB) per launch")
     where = f"on Dask at {scheduler}" if scheduler else "in-process"
+    if cluster is not None:
+        where += f": {n_tasks} task(s) to {cluster.describe()}"
     resumed = f", {len(done)} already done (resuming)" if done else ""
     return (
         f"vlyap sweep: {len(spec.cases)} cases x {per:,} points{resumed}; computing {len(todo)} {where}; "
