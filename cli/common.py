@@ -32,12 +32,23 @@ def known_errors() -> tuple[type[BaseException], ...]:
     from vlyap_taichi.api import InputError
     from vlyap_taichi.backend import BackendError
     from vlyap_taichi.grid import GridError
+    from vlyap_taichi.memory import MemoryLimitError
     from vlyap_taichi.params import ParameterError
     from vlyap_taichi.plotting import PlotError
     from vlyap_taichi.result import ResultError
     from vlyap_taichi.study import StudyError
 
-    return (InputError, GridError, ParameterError, ResultError, BackendError, PlotError, StudyError, CLIError)
+    return (
+        InputError,
+        GridError,
+        ParameterError,
+        ResultError,
+        BackendError,
+        PlotError,
+        StudyError,
+        MemoryLimitError,
+        CLIError,
+    )
 
 
 def failures() -> tuple[type[BaseException], ...]:
@@ -45,6 +56,15 @@ def failures() -> tuple[type[BaseException], ...]:
     from vlyap_taichi.cluster import ClusterError
 
     return (ClusterError,)
+
+
+def require(module: str, what: str) -> None:
+    """Refuse (one line) an option whose optional package is not installed."""
+    import importlib.util
+
+    if importlib.util.find_spec(module) is None:
+        extra = {"xarray": "xarray", "distributed": "cluster"}.get(module, module)
+        fail(f"{what} needs the '{module}' package: pip install 'vlyap-taichi[{extra}]'")
 
 
 def check_writable(path: Path) -> None:

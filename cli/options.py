@@ -276,6 +276,14 @@ opt_threads = _simple(None, "--threads", help="CPU threads for the cpu backend (
 
 opt_quiet = _simple(False, "--quiet", "-q", help="No progress bars (the summary lines stay).")
 
+opt_scheduler = _simple(
+    None,
+    "--scheduler",
+    metavar="ADDRESS",
+    help="Dask scheduler ADDRESS (tcp://host:8786): run the launches there as tasks sized from its workers "
+    "(needs [cluster]; README 'Running on a cluster'). [default: this process]",
+)
+
 # ---------------------------------------------------------------------------------------------
 # Groups: several shared options taken as one parameter
 # ---------------------------------------------------------------------------------------------

@@ -19,6 +19,7 @@ from .common import (
     log,
     npz_path,
     progress_printer,
+    require,
 )
 from .options import (
     CASE,
@@ -33,6 +34,7 @@ from .options import (
     opt_out_result,
     opt_quiet,
     opt_refine,
+    opt_scheduler,
     opt_threads,
 )
 from .settings import case_settings
@@ -59,10 +61,11 @@ def run(
     cmap: str = opt_cmap(),
     arch: str = opt_arch(),
     threads: int | None = opt_threads(),
+    scheduler: str | None = opt_scheduler(),
     quiet: bool = opt_quiet(),
 ) -> None:
     """Compute the Lyapunov spectrum of every point of a vy-w grid; write a result file and its figure."""
-    from vlyap_taichi import api, plotting
+    from vlyap_taichi import api, memory, plotting
 
     check_arch(arch, threads)
     case, n_points = case_settings(opts)
@@ -85,6 +88,12 @@ def run(
     out_path = npz_path(out, f"vlyap-{dof}dof-{road}.npz")
     fig_path = out_path.with_suffix(".png")
     check_writable(out_path)
+    if scheduler is not None:
+        require("distributed", "--scheduler")
+    # what cannot fit is refused before any work: the result in memory, then its file on the disk
+    n_held = fine.nvy * fine.nw if refine else n_points
+    plan = api.plan_run(dof, n_held, opts.t_end, opts.dt, sum_only=sum_only)
+    memory.check_disk(out_path, plan.result_bytes)
     init_backend(arch, threads, "run")
 
     bar = progress_printer(quiet, f"{dof}-DOF {road}, {what}")
@@ -97,7 +106,10 @@ def run(
 
     t0 = time.perf_counter()
     try:
-        res = api.compute(**case, arch=arch, threads=threads, progress=progress, sum_only=sum_only, refine=refine)
+        res = api.compute(
+            **case, arch=arch, threads=threads, progress=progress, sum_only=sum_only, refine=refine,
+            scheduler=scheduler, log=log,
+        )  # fmt: skip
         if check:
             summary = api.check_sample(res, **case)
             log(

@@ -8,7 +8,7 @@ from pathlib import Path
 import typer
 
 from .app import app
-from .common import EXIT_INTERRUPTED, check_arch, fail, init_backend, log, progress_printer
+from .common import EXIT_INTERRUPTED, check_arch, fail, init_backend, log, progress_printer, require
 from .options import (
     opt_arch,
     opt_delta,
@@ -25,6 +25,7 @@ from .options import (
     opt_refine,
     opt_renorm,
     opt_road,
+    opt_scheduler,
     opt_set,
     opt_t_end,
     opt_threads,
@@ -73,9 +74,7 @@ def sweep(
     chunk_cases: int | None = typer.Option(
         None, "--chunk-cases", help="Cases per kernel launch. [default: from the memory and the backend]"
     ),
-    scheduler: str | None = typer.Option(
-        None, "--scheduler", help="Dask scheduler ADDRESS (tcp://host:8786): run chunks there (needs [cluster])."
-    ),
+    scheduler: str | None = opt_scheduler(),
     netcdf: bool = typer.Option(False, "--netcdf", help="Also write DIR/sweep.nc through xarray (needs [xarray])."),
     figures: bool = typer.Option(True, "--figures/--no-figures", help="Write the figures into DIR/figures."),
     quiet: bool = opt_quiet(),
@@ -99,9 +98,9 @@ def sweep(
         refine_param=refine_param,
     )  # fmt: skip
     if netcdf:
-        _require("xarray", "--netcdf")
+        require("xarray", "--netcdf")
     if scheduler is not None:
-        _require("distributed", "--scheduler")
+        require("distributed", "--scheduler")
     target = sw.SweepDir.open(out, spec, restart=restart)  # refuses a mismatched or unwritable DIR before any work
     if scheduler is None:
         init_backend(arch, threads, "sweep")
@@ -136,14 +135,6 @@ def sweep(
         f"kernel {res.kernel_s:.2f} s, wall {time.perf_counter() - t0:.2f} s [{', '.join(ds.meta['arch'])}] "
         f"-> {', '.join(written)}"
     )
-
-
-def _require(module: str, what: str) -> None:
-    import importlib.util
-
-    if importlib.util.find_spec(module) is None:
-        extra = {"xarray": "xarray", "distributed": "cluster"}.get(module, module)
-        fail(f"{what} needs the '{module}' package: pip install 'vlyap-taichi[{extra}]'")
 
 
 def format_table(ds) -> str:

@@ -93,6 +93,19 @@ def test_worker_killed_mid_sweep_completes_with_the_same_bytes(cluster, in_proce
     assert sha(res.path) == sha(in_process)
 
 
+def test_run_on_the_cluster_equals_one_launch(cluster, capfd):
+    """`vlyap run --scheduler`: the grid's points as tasks (4 per worker thread), the same result."""
+    from test_run_chunks import members
+
+    from vlyap_taichi import compute
+
+    grid = Grid(nvy=64, nw=128)  # 8192 points: 4 tasks of 2048 (two per thread, at least 4096 points a task)
+    lines = []
+    remote = compute(dof=2, grid=grid, t_end=0.5, scheduler=cluster.scheduler_address, log=lines.append)
+    assert "in 4 launches of <= 2,048 points" in lines[0] and "4 task(s) to 2 worker(s)" in lines[0], lines
+    assert members(remote) == members(compute(dof=2, grid=grid, t_end=0.5))
+
+
 def test_scheduler_stopped_mid_sweep_one_line_then_local_resume(cluster, in_process, tmp_path, capfd, monkeypatch):
     """(The last test of the module: the cluster has no scheduler afterwards.)"""
     out = tmp_path / "s"

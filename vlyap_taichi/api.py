@@ -7,6 +7,8 @@ whose metadata records everything needed to reproduce the numbers.
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
 import datetime as _dt
 import math
 from collections.abc import Callable, Mapping, Sequence
@@ -17,8 +19,10 @@ import numpy as np
 
 from . import backend
 from ._version import __version__
+from .finite_time import diagnostic_times
 from .grid import PAPER_GRID, Grid, GridError, full_states, read_points
 from .lyapunov import STATUS_TEXT, steps_for
+from .memory import PointPlan, plan_points
 from .models import VEHICLE_MODELS, Model
 from .params import PARAM_NAMES, ModelParams, ParameterError, Road, Vehicle, apply_overrides, load_road, load_vehicle
 from .pipeline import SUM_ONLY_ABSENT, SUM_ONLY_REASON, CasesRun, point_arrays, run_cases, warm_up  # noqa: F401  (point_arrays, warm_up: also from here)
@@ -173,6 +177,22 @@ def check_vx0(dof: int, vx0: float) -> None:
         raise InputError(f"--vx0 must be finite, got {vx0}")
 
 
+def n_snapshots(t_end: float, dt: float, snapshot_times: Sequence[float] = ()) -> int:
+    """The snapshots a run keeps: the extra times asked for, the finite-time fit's and the final one."""
+    extra = {float(t) for t in snapshot_times if t < t_end}
+    return len(extra | set(diagnostic_times(t_end, dt))) + 1
+
+
+def plan_run(
+    dof: int, n_points: int, t_end: float, dt: float, *, snapshot_times: Sequence[float] = (), sum_only: bool = False,
+    memory: int | None = None,
+) -> PointPlan:  # fmt: skip
+    """How :func:`compute` will split ``n_points`` points into launches (one-line
+    :class:`vlyap_taichi.memory.MemoryLimitError` for a result that cannot be held), before any work."""
+    k = n_snapshots(t_end, dt, snapshot_times)
+    return plan_points(n_points, get_model(int(dof)).n, k, sum_only, memory=memory)
+
+
 def model_info(model: Model, dof: int) -> dict[str, Any]:
     """The ``meta["model"]`` record of a result."""
     return {
@@ -210,6 +230,9 @@ def compute(
     progress: Callable[[float, float], None] | None = None,
     sum_only: bool = False,
     refine: int = 0,
+    memory: int | None = None,
+    scheduler: str | None = None,
+    log: Callable[[str], None] | None = None,
 ) -> Result:
     """Lyapunov spectrum of every initial point of a vy-w grid (default: the paper's 81 x 51
     grid) or of an explicit list of points, for the 2-, 3- or 5-DOF model.
@@ -221,6 +244,12 @@ def compute(
     ``meta["absent_arrays"]``. ``refine`` = N > 0 refines the grid N levels along the outcome
     boundaries (:mod:`vlyap_taichi.refine`): the result is the equivalent fine grid with a
     ``computed`` array, NaN numbers at the points not computed, and ``meta["refine"]``.
+
+    Points go to the device in launches that fit ``memory`` bytes (default: the memory available
+    now, :func:`vlyap_taichi.memory.plan_points`); a result too large for it is refused before any
+    work. ``scheduler`` sends the launches to the Dask cluster at that address as tasks sized from
+    its workers. The numbers do not depend on the launches. ``log`` receives a line saying how the
+    points were split, when they were.
     """
     model = get_model(int(dof))
     settings = run_settings(
@@ -264,32 +293,45 @@ def compute(
     if not np.all(np.isfinite(x0)):
         raise GridError("initial states contain NaN or infinite values")
 
-    def launch(x0_new: np.ndarray) -> CasesRun:
-        kw = dict(arch=arch, threads=threads, chunk_steps=chunk_steps, progress=progress)
-        return run_cases(model, [x0_new], [mp], settings, **kw)
+    from .cluster import session
+    from .points import cluster_plan, run_points
 
-    refined = None
-    if refine:
-        refined, info, snap_ts = run_refined(grid or PAPER_GRID, refine, x0, launch)
-        arrays = refined.arrays | {"x0": x0.reshape(*lead, -1), "computed": refined.computed}
-        for k in ("snapshot_spectrum", "snapshot_trace_mean"):
-            if k in arrays:
-                arrays[k] = np.moveaxis(arrays[k], 2, 0)
-        arrays["snapshot_t"] = np.array(snap_ts)
-        n_failed = int((arrays["status"] > 0).sum())
-    else:
-        done = launch(x0)
-        flat, snaps, info = done.arrays[0], done.snapshots[0], done.info
-        snap_ts = sorted(snaps)
-        arrays = {k: v.reshape(*lead, *v.shape[1:]) for k, v in flat.items()}
-        n_failed = int((snaps[settings.t_end].status != 0).sum())
+    n_snap = n_snapshots(settings.t_end, settings.dt, settings.snapshot_times)
+    plan = plan_points(x0.shape[0], model.n, n_snap, settings.sum_only, memory=memory)
+    with contextlib.ExitStack() as stack:
+        cluster = stack.enter_context(session(scheduler)) if scheduler is not None else None
+        if cluster is not None:
+            plan = cluster_plan(plan, cluster[1], model.n, n_snap, settings.sum_only)
+        if log is not None and (plan.launches > 1 or cluster is not None):
+            where = f" on Dask at {scheduler}: {plan.launches} task(s) to {cluster[1].describe()}" if cluster else ""
+            log(f"vlyap run: {plan.describe()}{where}")
 
-    n = model.n
-    if snap_ts and refined is None:
-        arrays["snapshot_t"] = np.array(snap_ts)
-        if not settings.sum_only:
-            arrays["snapshot_spectrum"] = np.stack([snaps[t].spectrum.reshape(*lead, n) for t in snap_ts])
-        arrays["snapshot_trace_mean"] = np.stack([snaps[t].trace_mean.reshape(lead) for t in snap_ts])
+        def launch(x0_new: np.ndarray) -> Any:
+            part = dataclasses.replace(plan, points=x0_new.shape[0])
+            return run_points(
+                int(dof), x0_new, mp, settings, part, arch=arch, threads=threads, chunk_steps=chunk_steps,
+                progress=progress, cluster=cluster, log=log,
+            )  # fmt: skip
+
+        refined = None
+        if refine:
+            refined, info, snap_ts = run_refined(grid or PAPER_GRID, refine, x0, lambda x: launch(x).as_cases_run())
+            arrays = refined.arrays | {"x0": x0.reshape(*lead, -1), "computed": refined.computed}
+            for k in ("snapshot_spectrum", "snapshot_trace_mean"):
+                if k in arrays:
+                    arrays[k] = np.moveaxis(arrays[k], 2, 0)
+            arrays["snapshot_t"] = np.array(snap_ts)
+            n_failed = int((arrays["status"] > 0).sum())
+        else:
+            done = launch(x0)
+            flat, snaps, info = done.arrays, done.snapshots, done.info
+            snap_ts = sorted(snaps)
+            arrays = {k: v.reshape(*lead, *v.shape[1:]) for k, v in flat.items()}
+            n_failed = int((snaps[settings.t_end].status != 0).sum())
+            arrays["snapshot_t"] = np.array(snap_ts)
+            for k, v in done.stacked.items():  # (times, points, ...) as the launches left them: no copy
+                if k != "snapshot_spectrum" or not settings.sum_only:
+                    arrays[k] = v.reshape(len(snap_ts), *lead, *v.shape[2:])
     if source["kind"] == "grid":
         arrays["vy"] = g.vy
         arrays["w"] = g.w

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import math
 import os
 import threading
 from collections.abc import Callable, Iterator, Sequence
@@ -102,12 +103,21 @@ def cluster_info(client: Any) -> ClusterInfo:
     return ClusterInfo(len(workers), threads, memory, per_host)
 
 
-def tasks_wanted(info: ClusterInfo) -> tuple[int, int]:
-    """The fewest and the most tasks to aim at: 2 and 4 per worker thread (at least one thread,
-    for a cluster whose workers have not joined yet). More than one task per thread keeps every
-    worker busy to the end although tasks cost unequally, and loses less to a lost worker."""
+#: points a task should carry at least, so that a launch keeps a worker's cores busy and the
+#: task's fixed costs (sending it, building the states, reading back) stay small -- never at the
+#: price of fewer than 2 tasks per worker thread
+MIN_TASK_POINTS = 4096
+
+
+def units_per_task(units: int, unit_points: int, info: ClusterInfo) -> int:
+    """How many of ``units`` work units (cases, or points: ``unit_points`` points each) one task
+    carries: 4 tasks per worker thread, fewer (down to 2 per thread) where that keeps
+    :data:`MIN_TASK_POINTS` points in a task. More than one task per thread keeps every worker
+    busy to the end although tasks cost unequally, and loses less to a lost worker. (At least one
+    thread is assumed, for a cluster whose workers have not joined yet.)"""
     threads = max(1, info.threads)
-    return 2 * threads, 4 * threads
+    spread = max(math.ceil(units / (4 * threads)), math.ceil(MIN_TASK_POINTS / max(1, unit_points)))
+    return max(1, min(spread, math.ceil(units / (2 * threads))))
 
 
 _LOCK = threading.Lock()

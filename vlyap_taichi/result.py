@@ -16,9 +16,10 @@ import json
 import os
 import tempfile
 import zipfile
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import numpy as np
 
@@ -71,11 +72,17 @@ def _umask() -> int:
 def atomic_write_bytes(path: Path, data: bytes) -> None:
     """Write ``data`` to a temporary file beside ``path``, then rename it into place (never a
     half-written file; the temporary is removed on any error or interrupt)."""
+    atomic_write(path, lambda fh: fh.write(data))
+
+
+def atomic_write(path: Path, write: Callable[[BinaryIO], Any]) -> None:
+    """Let ``write(fh)`` fill a temporary file beside ``path``, then rename it into place (as
+    :func:`atomic_write_bytes`, for content written piece by piece instead of held whole)."""
     directory = path.parent if str(path.parent) else Path(".")
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
     try:
         with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
+            write(fh)
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the file the usual permissions
         os.replace(tmp, path)
     except BaseException:
@@ -91,14 +98,20 @@ def npz_bytes(arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> bytes:
     fixed member timestamps, members in the given order, ``meta`` first as a JSON string with
     sorted keys (so the order in which a code path built a dict does not show)."""
     buf = io.BytesIO()
+    write_npz(buf, arrays, meta)
+    return buf.getvalue()
+
+
+def write_npz(fh: BinaryIO, arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> None:
+    """Write the bytes of :func:`npz_bytes` to ``fh`` as they are made (each array is read in
+    pieces and compressed on the way: nothing is held whole but the arrays themselves)."""
     members = {"meta": np.array(json.dumps(meta, default=json_default, sort_keys=True)), **arrays}
-    with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+    with zipfile.ZipFile(fh, "w", compression=zipfile.ZIP_DEFLATED) as zf:
         for name, arr in members.items():
             info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
             info.compress_type = zipfile.ZIP_DEFLATED
-            with zf.open(info, "w", force_zip64=True) as fh:
-                np.lib.format.write_array(fh, np.asanyarray(arr), allow_pickle=False)
-    return buf.getvalue()
+            with zf.open(info, "w", force_zip64=True) as member:
+                np.lib.format.write_array(member, np.asanyarray(arr), allow_pickle=False)
 
 
 def save(result: Result, path: str | Path) -> Path:
@@ -107,7 +120,7 @@ def save(result: Result, path: str | Path) -> Path:
     meta = dict(result.meta)
     meta.setdefault("format", FORMAT)
     meta.setdefault("format_version", FORMAT_VERSION)
-    atomic_write_bytes(path, npz_bytes(result.arrays, meta))
+    atomic_write(path, lambda fh: write_npz(fh, result.arrays, meta))
     return path
 
 

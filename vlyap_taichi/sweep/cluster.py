@@ -4,33 +4,24 @@ The connection, the workers' set-up and the faults are :mod:`vlyap_taichi.cluste
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from typing import Any
 
-from ..cluster import ClusterInfo, connect, run_tasks, tasks_wanted
+from ..cluster import ClusterInfo, connect, run_tasks, units_per_task
 from .schedule import auto_chunk_cases
 from .spec import SweepSpec
 
-__all__ = ["MIN_TASK_POINTS", "cluster_chunk_cases", "connect", "run_on_dask"]
+__all__ = ["cluster_chunk_cases", "connect", "run_on_dask"]
 
-#: points a task should carry at least, so that a launch keeps a worker's cores busy and the
-#: task's fixed costs (sending the spec, building the states, reading back) stay small; never
-#: at the price of fewer than 2 tasks per worker thread
-MIN_TASK_POINTS = 4096
 #: the memory taken for a worker without a memory limit (the backend's target then decides)
 UNLIMITED = 1 << 62
 
 
 def cluster_chunk_cases(n_todo: int, points_per_case: int, n: int, arch: str, info: ClusterInfo) -> int:
-    """Cases per task for ``n_todo`` cases of one n-state model: 4 tasks per worker thread, fewer
-    cases-tasks (down to 2 per thread) where that keeps :data:`MIN_TASK_POINTS` points in a task,
-    and never more than one launch may hold in the smallest worker's memory (or the backend's
-    target, :func:`.schedule.auto_chunk_cases`)."""
-    fewest, most = tasks_wanted(info)
-    small = math.ceil(n_todo / most)  # cases per task at `most` tasks
-    large = math.ceil(n_todo / fewest)
-    k = min(max(small, math.ceil(MIN_TASK_POINTS / points_per_case)), large)
+    """Cases per task for ``n_todo`` cases of one n-state model: as
+    :func:`vlyap_taichi.cluster.units_per_task` spreads them, never more than one launch may hold
+    in the smallest worker's memory (or the backend's target, :func:`.schedule.auto_chunk_cases`)."""
+    k = units_per_task(n_todo, points_per_case, info)
     return max(1, min(k, auto_chunk_cases(points_per_case, n, arch, memory=info.memory or UNLIMITED)))
 
 

@@ -1,14 +1,14 @@
-"""How a sweep's cases are grouped into kernel launches: the memory one point needs, the memory
-available, the cases per launch from both (:func:`auto_chunk_cases`), the chunks themselves (one
-DOF each, :func:`plan_chunks`) and the plan line printed before a run."""
+"""How a sweep's cases are grouped into kernel launches: the cases per launch from the memory one
+point needs and the memory available (:func:`auto_chunk_cases`, with :mod:`vlyap_taichi.memory`),
+the chunks themselves (one DOF each, :func:`plan_chunks`) and the plan line printed before a run."""
 
 from __future__ import annotations
 
-import os
 from collections.abc import Iterable
 from typing import TYPE_CHECKING
 
 from ..api import get_model
+from ..memory import MEMORY_SHARE, available_memory, launch_bytes_per_point
 from .spec import SweepSpec
 
 if TYPE_CHECKING:
@@ -17,31 +17,8 @@ if TYPE_CHECKING:
 #: points per launch aimed at: far more than the CPU needs to stay busy (smaller chunks lose
 #: less work to an interruption); on a GPU as many as memory allows up to this
 TARGET_POINTS = {"cpu": 65_536, "gpu": 4_194_304}
-#: share of the available memory one launch may use
-MEMORY_SHARE = 0.25
-
-
-def bytes_per_point(n: int) -> int:
-    """Device arrays of one thread (state, frame, logs, trace, status, diagnostics, case) plus the
-    host copies made when a launch is read back, for an n-state model."""
-    device = 8 * (n * n + 2 * n + 6) + 4 * 4
-    host = 8 * (3 * n * n + 6 * n + 12)
-    return device + host
-
-
-def available_memory() -> int:
-    """Bytes of memory available now (Linux MemAvailable, else total physical memory)."""
-    try:
-        with open("/proc/meminfo", encoding="ascii") as fh:
-            for line in fh:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    try:
-        return int(os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
-    except (ValueError, OSError, AttributeError):
-        return 8 << 30
+#: the memory a point takes in a launch (:func:`vlyap_taichi.memory.launch_bytes_per_point`)
+bytes_per_point = launch_bytes_per_point
 
 
 def auto_chunk_cases(points_per_case: int, n: int, arch: str = "cpu", memory: int | None = None) -> int:
