@@ -116,3 +116,34 @@ def test_outcome_labels_and_region_metrics():
     g = compute(dof=2, grid=Grid(nvy=5, nw=3), t_end=5.0)
     m = g.meta["regions"]
     assert m["stable_area"] == pytest.approx(m["n_stable"] * 5.0 * 1.0)
+
+
+def test_every_json_writer_is_key_order_independent(tmp_path):
+    """The same settings built in two orders (overrides given the other way round) give the same
+    bytes from every writer: a run's result file, a sweep's case files, manifest settings and
+    sweep.npz, and the JSON encoder itself."""
+    from vlyap_taichi import sweep as sw
+    from vlyap_taichi.result import json_bytes, npz_bytes
+
+    forward = {"m": 1500.0, "Iz": 2800.0, "lf": 1.2}
+    backward = dict(reversed(list(forward.items())))
+    assert list(forward) != list(backward)
+    assert json_bytes({"b": 1, "a": forward}) == json_bytes({"a": backward, "b": 1})
+    assert npz_bytes({}, {"b": 1, "a": forward}) == npz_bytes({}, {"a": backward, "b": 1})
+
+    def run_file(overrides, name):
+        r = compute(dof=3, grid=Grid(nvy=3, nw=3), t_end=0.5, overrides=overrides)
+        r.meta.update(created="fixed", timings={})
+        return r.save(tmp_path / name).read_bytes()
+
+    assert run_file(forward, "f.npz") == run_file(backward, "b.npz")
+    dirs = []
+    for name, ov in (("f", forward), ("b", backward)):
+        spec = sw.make_spec(dof=2, delta="0,0.01", grid=Grid(nvy=3, nw=3), t_end=0.5, overrides=ov)
+        dirs.append(sw.run_sweep(spec, tmp_path / name).path.parent)
+    f, b = dirs
+    assert (f / "sweep.npz").read_bytes() == (b / "sweep.npz").read_bytes()
+    assert (f / "cases" / "c00001.npz").read_bytes() == (b / "cases" / "c00001.npz").read_bytes()
+    raw = [(d / "manifest.json").read_bytes() for d in dirs]
+    assert all(r == json_bytes(json.loads(r)) for r in raw)  # written with sorted keys
+    assert json.loads(raw[0])["settings"] == json.loads(raw[1])["settings"]

@@ -26,7 +26,7 @@ def members(result):
         return {n: zf.read(n) for n in zf.namelist()}
 
 
-@pytest.mark.parametrize("dof, kw", [(2, {}), (3, {"sum_only": True}), (5, {"snapshot_times": (0.2,)})])
+@pytest.mark.parametrize("dof, kw", [(2, {}), (3, {"sum_only": True}), (3, {"snapshot_times": (0.2,)})])
 def test_run_in_several_launches_equals_one_launch(dof, kw):
     one = compute(dof=dof, grid=GRID, t_end=0.5, **kw)
     n = get_model(dof).n

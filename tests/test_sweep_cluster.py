@@ -6,6 +6,7 @@ The faults are injected when a given number of cases is stored (an event of the 
 not after a sleep."""
 
 import hashlib
+import importlib.util
 import json
 import logging
 import os
@@ -20,6 +21,8 @@ from vlyap_taichi.grid import Grid
 from vlyap_taichi.sweep import storage
 
 distributed = pytest.importorskip("distributed")
+#: the NetCDF copy is compared too where the [xarray] extra is installed
+NETCDF = all(importlib.util.find_spec(m) for m in ("xarray", "netCDF4"))
 
 #: 16 cases of the 2-DOF model; tasks of 4 cases take about a second on one worker thread, so a
 #: fault injected after the first task is stored meets the others still running
@@ -49,7 +52,7 @@ def cluster():
 @pytest.fixture(scope="module")
 def in_process(tmp_path_factory):
     """The sweep computed in this process: the bytes every other path must give."""
-    return sw.run_sweep(sw.make_spec(**ARGS), tmp_path_factory.mktemp("local") / "s").path
+    return sw.run_sweep(sw.make_spec(**ARGS), tmp_path_factory.mktemp("local") / "s", netcdf=NETCDF).path
 
 
 def pids(out):
@@ -126,6 +129,8 @@ def test_scheduler_stopped_mid_sweep_one_line_then_local_resume(cluster, in_proc
     ], err
     assert err[0].startswith("vlyap sweep: 16 cases")  # the plan line
     assert len(list((out / "cases").glob("c*.npz"))) == 4 and not (out / "sweep.npz").exists()
-    assert main(["sweep", *CLI, "--out", str(out)]) == 0
+    assert main(["sweep", *CLI, *(["--netcdf"] if NETCDF else []), "--out", str(out)]) == 0
     assert "(12 computed, 4 reused)" in capfd.readouterr().err
     assert sha(out / "sweep.npz") == sha(in_process)
+    if NETCDF:  # xarray's NetCDF output holds no time stamps: the same bytes too (same library versions)
+        assert sha(out / "sweep.nc") == sha(in_process.with_name("sweep.nc"))

@@ -301,7 +301,7 @@ def compute(
     with contextlib.ExitStack() as stack:
         cluster = stack.enter_context(session(scheduler)) if scheduler is not None else None
         if cluster is not None:
-            plan = cluster_plan(plan, cluster[1], model.n, n_snap, settings.sum_only)
+            plan = cluster_plan(plan, cluster[1], model.n, n_snap, settings.sum_only, arch or "cpu")
         if log is not None and (plan.launches > 1 or cluster is not None):
             where = f" on Dask at {scheduler}: {plan.launches} task(s) to {cluster[1].describe()}" if cluster else ""
             log(f"vlyap run: {plan.describe()}{where}")

@@ -103,20 +103,21 @@ def cluster_info(client: Any) -> ClusterInfo:
     return ClusterInfo(len(workers), threads, memory, per_host)
 
 
-#: points a task should carry at least, so that a launch keeps a worker's cores busy and the
-#: task's fixed costs (sending it, building the states, reading back) stay small -- never at the
-#: price of fewer than 2 tasks per worker thread
-MIN_TASK_POINTS = 4096
+#: points a task should carry at least, so that a launch keeps a worker's cores (or its GPU)
+#: busy and the task's fixed costs (sending it, building the states, reading back) stay small --
+#: never at the price of fewer than 2 tasks per worker thread
+MIN_TASK_POINTS = {"cpu": 4096, "gpu": 262_144}
 
 
-def units_per_task(units: int, unit_points: int, info: ClusterInfo) -> int:
+def units_per_task(units: int, unit_points: int, info: ClusterInfo, arch: str = "cpu") -> int:
     """How many of ``units`` work units (cases, or points: ``unit_points`` points each) one task
     carries: 4 tasks per worker thread, fewer (down to 2 per thread) where that keeps
-    :data:`MIN_TASK_POINTS` points in a task. More than one task per thread keeps every worker
+    :data:`MIN_TASK_POINTS` points in a task (for ``arch``). More than one task per thread keeps every worker
     busy to the end although tasks cost unequally, and loses less to a lost worker. (At least one
     thread is assumed, for a cluster whose workers have not joined yet.)"""
     threads = max(1, info.threads)
-    spread = max(math.ceil(units / (4 * threads)), math.ceil(MIN_TASK_POINTS / max(1, unit_points)))
+    least = MIN_TASK_POINTS["cpu" if arch == "cpu" else "gpu"]
+    spread = max(math.ceil(units / (4 * threads)), math.ceil(least / max(1, unit_points)))
     return max(1, min(spread, math.ceil(units / (2 * threads))))
 
 
@@ -174,7 +175,8 @@ def run_tasks(
         msg = event[1]
         if msg.get("action") == "remove-worker" and not msg.get("expected") and log is not None:
             busy = len(msg.get("processing-tasks") or ())
-            log(f"vlyap: lost Dask worker {msg.get('worker')}; its {busy} running task(s) go to the other workers")
+            worker = msg.get("worker")
+            log(f"vlyap: lost Dask worker {worker}; its {busy} unfinished task(s) are rerun on the other workers")
 
     client.subscribe_topic("all", lost_worker)
     try:

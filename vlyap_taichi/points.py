@@ -130,10 +130,12 @@ def _within(
     return lambda t, _end: progress(t_end * (k + t / t_end) / n, t_end)
 
 
-def cluster_plan(plan: PointPlan, info: ClusterInfo, n: int, n_snapshots: int, sum_only: bool) -> PointPlan:
+def cluster_plan(
+    plan: PointPlan, info: ClusterInfo, n: int, n_snapshots: int, sum_only: bool, arch: str = "cpu"
+) -> PointPlan:
     """``plan`` (the result held here) with its launches sized for the cluster
     (:func:`vlyap_taichi.cluster.units_per_task`), never more points than a launch may take in
     the smallest worker's memory."""
     room = launch_points(info.memory, n, n_snapshots, sum_only) if info.memory else plan.points
-    chunk = min(units_per_task(plan.points, 1, info), room, plan.points)
+    chunk = min(units_per_task(plan.points, 1, info, arch), room, plan.points)
     return dataclasses.replace(plan, chunk=max(1, chunk))

@@ -21,7 +21,7 @@ def cluster_chunk_cases(n_todo: int, points_per_case: int, n: int, arch: str, in
     """Cases per task for ``n_todo`` cases of one n-state model: as
     :func:`vlyap_taichi.cluster.units_per_task` spreads them, never more than one launch may hold
     in the smallest worker's memory (or the backend's target, :func:`.schedule.auto_chunk_cases`)."""
-    k = units_per_task(n_todo, points_per_case, info)
+    k = units_per_task(n_todo, points_per_case, info, arch)
     return max(1, min(k, auto_chunk_cases(points_per_case, n, arch, memory=info.memory or UNLIMITED)))
 
 
