@@ -96,7 +96,7 @@ def test_worker_killed_mid_sweep_completes_with_the_same_bytes(cluster, in_proce
     assert sha(res.path) == sha(in_process)
 
 
-def test_run_on_the_cluster_equals_one_launch(cluster, capfd):
+def test_run_on_the_cluster_equals_one_launch(cluster, tmp_path, capfd):
     """`vlyap run --scheduler`: the grid's points as tasks (4 per worker thread), the same result."""
     from test_run_chunks import members
 
@@ -107,6 +107,9 @@ def test_run_on_the_cluster_equals_one_launch(cluster, capfd):
     remote = compute(dof=2, grid=grid, t_end=0.5, scheduler=cluster.scheduler_address, log=lines.append)
     assert "in 4 launches of <= 2,048 points" in lines[0] and "4 task(s) to 2 worker(s)" in lines[0], lines
     assert members(remote) == members(compute(dof=2, grid=grid, t_end=0.5))
+    run = ["run", "--dof", "2", "--nvy", "64", "--nw", "128", "--t-end", "0.5", "--no-figure", "-q"]
+    assert main([*run, "--scheduler", cluster.scheduler_address, "--out", str(tmp_path / "r.npz")]) == 0
+    assert "4 task(s) to 2 worker(s)" in capfd.readouterr().err
 
 
 def test_scheduler_stopped_mid_sweep_one_line_then_local_resume(cluster, in_process, tmp_path, capfd, monkeypatch):

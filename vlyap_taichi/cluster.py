@@ -23,6 +23,7 @@ import logging
 import math
 import os
 import threading
+import warnings
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -180,11 +181,17 @@ def run_tasks(
 
     client.subscribe_topic("all", lost_worker)
     try:
-        futures = [client.submit(on_worker, fn, arch, threads, info.per_host, *t, pure=False) for t in tasks]
+        with warnings.catch_warnings():  # a task's data goes with it, so that Dask can rerun it elsewhere
+            warnings.filterwarnings("ignore", message="Sending large graph", category=UserWarning)
+            futures = [client.submit(on_worker, fn, arch, threads, info.per_host, *t, pure=False) for t in tasks]
         for fut in as_completed(futures, loop=client.loop):
             try:
                 result = fut.result()
-            except (CancelledError, CommClosedError, OSError, TimeoutError):
+            except (CancelledError, CommClosedError):
+                raise SchedulerLost("lost the Dask scheduler") from None
+            except (OSError, TimeoutError):
+                if client.status == "running":
+                    raise  # the task's own error
                 raise SchedulerLost("lost the Dask scheduler") from None
             except KilledWorker as exc:
                 raise ClusterError(f"a task killed every Dask worker that ran it ({exc})") from None
