@@ -11,6 +11,7 @@ import json
 import logging
 import os
 import signal
+import time
 from pathlib import Path
 
 import pytest
@@ -90,7 +91,11 @@ def test_worker_killed_mid_sweep_completes_with_the_same_bytes(cluster, in_proce
             sw.make_spec(**ARGS), tmp_path / "s", scheduler=cluster.scheduler_address, progress=kill_a_busy_worker,
             log=logs.append,
         )  # fmt: skip
-        client.wait_for_workers(2, timeout=60)  # the nanny restarts it, for the tests after this one
+        # the tests after this one want two workers again: the dead one gone, its restart joined
+        deadline = time.monotonic() + 60
+        while killed[0] in (workers := client.scheduler_info(n_workers=-1)["workers"]) or len(workers) < 2:
+            assert time.monotonic() < deadline, f"the cluster did not recover: {list(workers)}"
+            time.sleep(0.1)
     assert killed and any(f"lost Dask worker {killed[0]}" in line for line in logs), logs
     assert res.computed == list(range(16))
     assert sha(res.path) == sha(in_process)
