@@ -69,13 +69,18 @@ def connect(scheduler: str, what: str = "--scheduler") -> Any:
 def quiet_dask() -> Iterator[None]:
     """Silence ``distributed``'s own log records in this process while a job runs: the faults it
     reports (a lost worker, a lost scheduler) are reported here in one line each instead."""
-    logger = logging.getLogger("distributed")
-    level = logger.level
-    logger.setLevel(logging.CRITICAL)
+    with contextlib.suppress(ImportError):  # its import configures its loggers: first, then silence them
+        import distributed  # noqa: F401
+    names = ["distributed"] + [n for n in logging.Logger.manager.loggerDict if n.startswith("distributed.")]
+    loggers = [logging.getLogger(n) for n in names]  # Dask's config gives some their own level
+    levels = [lg.level for lg in loggers]
+    for lg in loggers:
+        lg.setLevel(logging.CRITICAL + 1)
     try:
         yield
     finally:
-        logger.setLevel(level)
+        for lg, level in zip(loggers, levels, strict=True):
+            lg.setLevel(level)
 
 
 @contextlib.contextmanager
@@ -177,7 +182,8 @@ def run_tasks(
         if msg.get("action") == "remove-worker" and not msg.get("expected") and log is not None:
             busy = len(msg.get("processing-tasks") or ())
             worker = msg.get("worker")
-            log(f"vlyap: lost Dask worker {worker}; its {busy} unfinished task(s) are rerun on the other workers")
+            what = f"its {busy} unfinished task(s) are rerun on the others" if busy else "it had no unfinished task"
+            log(f"vlyap: lost Dask worker {worker}; {what}")
 
     client.subscribe_topic("all", lost_worker)
     try:
