@@ -108,11 +108,13 @@ def sincos(x: ti.f64):
     s = _sin_kernel(r, z)
     c = _cos_kernel(z)
     q = kf - 4.0 * ti.floor(kf * 0.25)  # quadrant 0, 1, 2 or 3 (exact, as a double)
-    odd = (q == 1.0) | (q == 3.0)
+    # one comparison per decision, no OR of comparisons: LLVM's SLP vectoriser left
+    # `(q == 1) | (q == 3)` as eight scalar compares and a mask built bit by bit
+    odd = (q - 2.0 * ti.floor(q * 0.5)) > 0.5  # q = 1 or 3
     sn = ti.select(odd, c, s)
     cs = ti.select(odd, s, c)
-    sn = ti.select(q >= 2.0, -sn, sn)
-    cs = ti.select((q == 1.0) | (q == 2.0), -cs, cs)
+    sn = ti.select(q > 1.5, -sn, sn)  # q = 2 or 3
+    cs = ti.select(ti.abs(q - 1.5) < 1.0, -cs, cs)  # q = 1 or 2
     return sn, cs
 
 
