@@ -10,7 +10,13 @@ measures, in one run:
   points, one core) timed over ``--numpy-t-end`` and scaled to the horizon per point-step;
 * with ``--baseline-rev REV``: the kernel of that git revision (e.g. the unoptimised one), run
   the same way, its time and the largest change of the exponents against it, with each point's
-  conditioning measured by re-running the baseline with dt changed by one ulp.
+  conditioning measured by re-running the baseline with dt changed by one ulp;
+* the **limit row** (2-/3-DOF): the same algorithm in C with 8 AVX-512 lanes and glibc's vector
+  libm (``limit/limit.c``), compiled now with the system compiler (skipped with a note when there
+  is none), on the same grid and threads; every row is printed as a ratio to it (to the 3-DOF
+  limit where its own DOF has none), and its exponents are compared with vlyap's;
+* the **straightforward Taichi kernel** (2-/3-DOF, ``limit/straight.py``: one point per thread,
+  ``ti.atan2``/``ti.sin``/``ti.cos``), its time as a ratio to vlyap's.
 
 Prints a table and writes JSON (``--json``). ``--smoke`` is a few-second run on a tiny grid.
 """
@@ -27,10 +33,12 @@ import tempfile
 import time
 from pathlib import Path
 
+import limit
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
+sys.path.insert(0, str(ROOT / "benchmarks"))
 
 CHILD = r"""
 import json, sys, time
@@ -120,6 +128,8 @@ def main(argv: list[str] | None = None) -> int:
         "its time is also scaled to the paper grid and horizon per point-second",
     )
     ap.add_argument("--baseline-rev", default=None, help="git revision whose kernel is the ratio baseline")
+    ap.add_argument("--no-limit", action="store_true", help="skip the C limit row")
+    ap.add_argument("--no-straight", action="store_true", help="skip the straightforward Taichi kernel")
     ap.add_argument("--json", default=None, help="write the results here")
     ap.add_argument("--smoke", action="store_true", help="tiny grid and horizon: a few seconds")
     ap.add_argument("--table", default=None, metavar="JSON", help="print the Markdown table of a results file and exit")
@@ -134,7 +144,11 @@ def main(argv: list[str] | None = None) -> int:
 
     work = Path(tempfile.mkdtemp(prefix="vlyap-bench-"))
     base_dir = export_revision(a.baseline_rev, work / "baseline") if a.baseline_rev else None
+    limit_exe, limit_note = (None, "limit row off (--no-limit)") if a.no_limit else limit.build_limit(work)
+    print(f"limit: {limit_note}", flush=True)
+    n_threads = (os.cpu_count() or 1) if a.threads == "all" else int(a.threads)
     rows = []
+    limits: dict[tuple, float] = {}  # (dof, nvy, nw, t_end) -> C limit seconds
     for row in a.rows.split(","):
         dof = int(row.split("-")[0])
         method = "rk4-rho" if row.endswith("rho") else "rk4"
@@ -169,6 +183,7 @@ def main(argv: list[str] | None = None) -> int:
             r["numpy"] = npy
             r["numpy_s_scaled"] = n_points * steps / npy["point_steps_per_s"]
             r["speedup_vs_numpy"] = r["numpy_s_scaled"] / r["run_s"]
+        good = None
         if base_dir is not None:
             bcache = work / f"bcache-{row}"
             bout, bout2 = work / f"bspec-{row}.npy", work / f"bspec-ulp-{row}.npy"
@@ -190,17 +205,52 @@ def main(argv: list[str] | None = None) -> int:
                 "max_abs_change_well_conditioned": float(np.nanmax(diff[good], initial=0.0)),
                 "nan_pattern_equal": bool(np.array_equal(np.isnan(s), np.isnan(s0))),
             }
+        if dof in (2, 3) and limit_exe is not None:
+            r["limit"] = limit_row(limit_exe, dof, nvy, nw, t_end, a.dt, n_threads, np.load(out), good)
+            limits[(dof, nvy, nw, t_end)] = r["limit"]["run_s"]
+        lim = limits.get((dof, nvy, nw, t_end)) or limits.get((3, nvy, nw, t_end))
+        if lim:
+            r["ratio_to_limit"] = r["run_s"] / lim
+            r["limit_dof"] = dof if (dof, nvy, nw, t_end) in limits else 3
+        if dof in (2, 3) and method == "rk4" and not a.no_straight:
+            sout = work / f"straight-{row}.npy"
+            st = limit.run_straight(dof, nvy, nw, t_end, a.dt, a.threads, sout, work / f"scache-{row}")
+            r["straight"] = {
+                "run_s": st["kernel_s"],
+                "compile_s": st["compile_s"],
+                "speedup": st["kernel_s"] / r["run_s"],
+                "max_abs_change": limit.max_change(np.load(sout), np.load(out)),
+            }
         rows.append(r)
         print(format_row(r), flush=True)
     doc = {
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
         "machine": machine(),
         "settings": vars(a),
+        "limit_build": limit_note,
         "rows": rows,
     }
     if a.json:
         Path(a.json).write_text(json.dumps(doc, indent=1))
     return 0
+
+
+def limit_row(
+    exe: Path, dof: int, nvy: int, nw: int, t_end: float, dt: float, threads: int, spec: np.ndarray, good
+) -> dict:
+    """Run the C limit on the row's grid; its time and the change of its exponents against vlyap's
+    ``spec`` (all points, and the well-conditioned ones where ``good`` is known)."""
+    from vlyap_taichi.api import model_params
+    from vlyap_taichi.grid import Grid, full_states
+
+    mp = model_params("sedan", "high")
+    x0 = full_states(Grid(nvy=nvy, nw=nw).points(), dof, 30.0, mp)
+    sec, lam = limit.run_limit(exe, dof, mp.vector(), x0, t_end, dt, threads)
+    diff = np.abs(np.sort(lam, axis=1) - np.sort(spec, axis=1)).max(axis=1)
+    res = {"run_s": sec, "threads": threads, "max_abs_change": float(np.nanmax(diff))}
+    if good is not None:
+        res["max_abs_change_well_conditioned"] = float(np.nanmax(diff[good], initial=0.0))
+    return res
 
 
 def markdown_table(doc: dict) -> str:
@@ -209,9 +259,10 @@ def markdown_table(doc: dict) -> str:
     head = (
         "| row | points x T | compile cold / warm [s] | run [s] | M point-steps/s | NumPy [s] (ratio) "
         "| unoptimised [s] (ratio) | unoptimised cold compile [s] "
-        "| max abs change of exponents [1/s]: all / well-conditioned (ill-conditioned points) |"
+        "| max abs change of exponents [1/s]: all / well-conditioned (ill-conditioned points) "
+        "| C limit [s] (row / limit) | straightforward [s] (straightforward / row) |"
     )
-    lines = [head, "|" + "---|" * 9]
+    lines = [head, "|" + "---|" * 11]
     for r in doc["rows"]:
         b = r.get("baseline")
         run = f"{r['run_s']:.2f}"
@@ -225,10 +276,15 @@ def markdown_table(doc: dict) -> str:
             if b
             else "-"
         )
+        lim = "-"
+        if "ratio_to_limit" in r:
+            own = r.get("limit", {}).get("run_s")
+            lim = (f"{own:.2f} " if own else f"{r['limit_dof']}-DOF: ") + f"({r['ratio_to_limit']:.2f}x)"
+        sk = f"{r['straight']['run_s']:.2f} ({r['straight']['speedup']:.2f}x)" if "straight" in r else "-"
         lines.append(
             f"| {r['row']} ({r['method']}) | {r['grid'][0]}x{r['grid'][1]} x {r['t_end']:g} s "
             f"| {r['compile_cold_s']:.2f} / {r['compile_warm_s']:.2f} | {run} | {r['point_steps_per_s'] / 1e6:.2f} "
-            f"| {npy} | {base} | {bcold} | {chg} |"
+            f"| {npy} | {base} | {bcold} | {chg} | {lim} | {sk} |"
         )
     lines.append("")
     lines.append(
@@ -236,6 +292,8 @@ def markdown_table(doc: dict) -> str:
         f"NumPy timed over {st['numpy_t_end']} s; {doc['machine']['cpu']}, {doc['machine']['cores']} cores; "
         f"{doc['created']}"
     )
+    if doc.get("limit_build"):
+        lines.append(f"C limit: {doc['limit_build']}")
     return "\n".join(lines)
 
 
@@ -250,6 +308,13 @@ def format_row(r: dict) -> str:
         )
     if "numpy" in r:
         s += f"; NumPy {r['numpy_s_scaled']:7.1f} s ({r['speedup_vs_numpy']:5.1f}x)"
+    if "limit" in r:
+        s += f"; C limit {r['limit']['run_s']:6.2f} s, max |d lambda| {r['limit']['max_abs_change']:.1e}"
+    if "ratio_to_limit" in r:
+        s += f"; {r['ratio_to_limit']:4.2f}x the {r['limit_dof']}-DOF limit"
+    if "straight" in r:
+        st = r["straight"]
+        s += f"; straightforward {st['run_s']:6.2f} s ({st['speedup']:4.2f}x)"
     if "baseline" in r:
         b = r["baseline"]
         s += (

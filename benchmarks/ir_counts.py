@@ -1,0 +1,178 @@
+"""Instruction counts of the compiled fixed-step kernels, per point-step, from Taichi's assembly.
+
+    python benchmarks/ir_counts.py [--dofs 2,3,5] [--method rk4] [--keep DIR]
+
+Each model's kernel is compiled in a child process with ``print_kernel_asm`` (Taichi 1.7.4 writes
+``taichi_kernel_cpu_llvm_ir_optimized_asm_NNNN.s`` and, with ``print_kernel_llvm_ir_optimized``,
+the ``.ll`` beside it, into the working directory; the offline cache is off so the kernel is
+really compiled). In the kernel's ``function_body`` the loops are found from the backward jumps:
+the RK4 stage loop is the smallest loop with at least 8 ``vdivpd`` (every stage divides), the
+step loop the smallest loop around it. Static counts, weighted by how often each part runs:
+
+    per point-step = (4 x stage loop + (step loop - stage loop)) / W
+
+by class: arithmetic on zmm (8 doubles), ymm (4), xmm (2) and scalar (``*sd``) registers,
+shuffles/extracts/inserts/broadcasts, moves (stack spills and reloads counted separately),
+mask (k-register) operations, divisions and square roots. Static counts of straight-line
+code are what the hot loop executes per iteration (the loops have no inner branches but the
+renormalisation and the log flush).
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import json
+import os
+import re
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+CHILD = r"""
+import sys
+import taichi as ti
+dof, method = int(sys.argv[1]), sys.argv[2]
+ti.init(arch=ti.cpu, default_fp=ti.f64, default_ip=ti.i32, fast_math=False, offline_cache=False,
+        advanced_optimization=False, print_kernel_asm=True, log_level=ti.WARN)
+from vlyap_taichi import backend
+backend._state.update(arch="cpu", request=("cpu", None), threads=None)
+import vlyap_taichi as vl
+from vlyap_taichi.grid import Grid
+vl.compute(dof=dof, road="high", grid=Grid(nvy=3, nw=3), t_end=0.02, method=method)
+"""
+
+ARITH = re.compile(
+    r"v(add|sub|mul|div|fn?m(add|sub)\d+|max|min|sqrt|and|andn|or|xor|cmp\w*|rndscale|round|blendm|fixupimm|getexp|getmant|scalef|cvt\w*)(pd|sd)$"
+)
+SHUF = re.compile(
+    r"v(extract|insert|perm|shuf|unpck|broadcast|pbroadcast|blend|compress|expand|movddup|pmov\w*2|pshuf)"
+)
+
+
+def classify(op: str, args: str) -> str:
+    reg = "zmm" if "zmm" in args else "ymm" if "ymm" in args else "xmm" if "xmm" in args else "gpr"
+    if op.startswith("k"):
+        return "mask"
+    if ARITH.match(op):
+        return "scalar" if op.endswith("sd") else reg
+    if op.startswith("vmov"):
+        return "spill/reload" if re.search(r"\((%rsp|%rbp)\)", args) else "move"
+    if SHUF.match(op):
+        return "shuffle"
+    return "other"
+
+
+def counts(lines: list[str]) -> collections.Counter:
+    c: collections.Counter = collections.Counter()
+    for line in lines:
+        m = re.match(r"^\s+([a-z]\w*)\s*(.*)", line)
+        if not m:
+            continue
+        op, args = m.groups()
+        c[classify(op, args)] += 1
+        c["total"] += 1
+        if op.startswith("vdiv"):
+            c["div " + ("scalar" if op.endswith("sd") else "zmm" if "zmm" in args else "ymm/xmm")] += 1
+        if op.startswith("vsqrt"):
+            c["sqrt"] += 1
+        if op.startswith("call"):
+            c["call"] += 1
+    return c
+
+
+def loops_of(asm: str) -> tuple[list[str], list[tuple[int, int]]]:
+    """The kernel body's lines and its loops as (first, last) line ranges."""
+    lines = asm.splitlines()
+    bodies = [i for i, x in enumerate(lines) if x.startswith("function_body")]
+    start = max(bodies, key=lambda i: next(j for j in range(i, len(lines)) if lines[j].startswith(".Lfunc_end")) - i)
+    end = next(j for j in range(start, len(lines)) if lines[j].startswith(".Lfunc_end"))
+    lab = {}
+    for i in range(start, end):
+        m = re.match(r"^(\.LBB\w+):", lines[i])
+        if m:
+            lab[m.group(1)] = i
+    loops = []
+    for i in range(start, end):
+        m = re.match(r"^\s+j\w*\s+(\.LBB\w+)", lines[i])
+        if m and lab.get(m.group(1), end) < i:
+            loops.append((lab[m.group(1)], i))
+    return lines, loops
+
+
+def per_point_step(asm: str, W: int) -> dict:
+    lines, loops = loops_of(asm)
+    span = lambda r: r[1] - r[0]  # noqa: E731
+    stage = min(
+        (
+            r
+            for r in loops
+            if sum(v for k, v in counts(lines[r[0] : r[1] + 1]).items() if k in ("div zmm", "div ymm/xmm")) >= 8
+        ),
+        key=span,
+    )
+    outer = [r for r in loops if r[0] <= stage[0] and r[1] >= stage[1] and r != stage]
+    step = min(outer, key=span)
+    cs, ct = counts(lines[stage[0] : stage[1] + 1]), counts(lines[step[0] : step[1] + 1])
+    keys = sorted(set(cs) | set(ct))
+    return {
+        "W": W,
+        "stage_loop": dict(cs),
+        "step_loop": dict(ct),
+        "per_point_step": {k: round((4 * cs[k] + ct[k] - cs[k]) / W, 1) for k in keys},
+    }
+
+
+def dump(dof: int, method: str, keep: Path | None) -> str:
+    d = Path(keep or tempfile.mkdtemp(prefix="vlyap-asm-"))
+    d.mkdir(parents=True, exist_ok=True)
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    subprocess.run([sys.executable, "-c", CHILD, str(dof), method], cwd=d, env=env, check=True, capture_output=True)
+    files = sorted(d.glob("taichi_kernel_cpu_llvm_ir_optimized_asm_*.s"), key=lambda p: p.stat().st_size)
+    return files[-1].read_text()  # the step kernel is by far the largest
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--dofs", default="2,3,5")
+    ap.add_argument("--method", default="rk4")
+    ap.add_argument("--keep", default=None, help="keep the assembly files in this directory (one per DOF)")
+    ap.add_argument("--json", default=None)
+    a = ap.parse_args(argv)
+    sys.path.insert(0, str(ROOT))
+    from vlyap_taichi.engine.lanes import lanes_for
+
+    cols = [
+        "total",
+        "zmm",
+        "ymm",
+        "xmm",
+        "scalar",
+        "shuffle",
+        "move",
+        "spill/reload",
+        "mask",
+        "div zmm",
+        "div ymm/xmm",
+        "div scalar",
+    ]
+    out = {}
+    print("| DOF | W | " + " | ".join(cols) + " |")
+    print("|---|---|" + "---|" * len(cols))
+    for dof in (int(v) for v in a.dofs.split(",")):
+        keep = Path(a.keep) / f"dof{dof}" if a.keep else None
+        n = {2: 2, 3: 3, 5: 5}[dof]
+        r = per_point_step(dump(dof, a.method, keep), lanes_for(n))
+        out[dof] = r
+        p = r["per_point_step"]
+        print(f"| {dof} | {r['W']} | " + " | ".join(f"{p.get(k, 0):g}" for k in cols) + " |", flush=True)
+    if a.json:
+        Path(a.json).write_text(json.dumps(out, indent=1, sort_keys=True))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
