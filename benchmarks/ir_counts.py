@@ -1,13 +1,14 @@
 """Instruction counts of the compiled fixed-step kernels, per point-step, from Taichi's assembly.
 
-    python benchmarks/ir_counts.py [--dofs 2,3,5] [--method rk4] [--keep DIR]
+    python benchmarks/ir_counts.py [--dofs 2,3,5] [--method rk4] [--keep DIR] [--init "{'fast_math': False}"]
 
 Each model's kernel is compiled in a child process with ``print_kernel_asm`` (Taichi 1.7.4 writes
 ``taichi_kernel_cpu_llvm_ir_optimized_asm_NNNN.s`` and, with ``print_kernel_llvm_ir_optimized``,
 the ``.ll`` beside it, into the working directory; the offline cache is off so the kernel is
 really compiled). In the kernel's ``function_body`` the loops are found from the backward jumps:
 the RK4 stage loop is the smallest loop with at least 8 ``vdivpd`` (every stage divides), the
-step loop the smallest loop around it. Static counts, weighted by how often each part runs:
+step loop the union of the loops around it inside the thread loop (LLVM rotates loops, so one
+source loop can be several backward jumps). Static counts, weighted by how often each part runs:
 
     per point-step = (4 x stage loop + (step loop - stage loop)) / W
 
@@ -21,6 +22,7 @@ renormalisation and the log flush).
 from __future__ import annotations
 
 import argparse
+import ast
 import collections
 import json
 import os
@@ -33,12 +35,13 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 CHILD = r"""
-import sys
+import ast, sys
 import taichi as ti
-dof, method = int(sys.argv[1]), sys.argv[2]
-ti.init(arch=ti.cpu, default_fp=ti.f64, default_ip=ti.i32, fast_math=False, offline_cache=False,
-        advanced_optimization=False, print_kernel_asm=True, log_level=ti.WARN)
 from vlyap_taichi import backend
+dof, method = int(sys.argv[1]), sys.argv[2]
+opts = dict(backend.INIT_OPTIONS, offline_cache=False, print_kernel_asm=True, log_level=ti.WARN)
+opts.update(ast.literal_eval(sys.argv[3]))  # variants, e.g. "{'fast_math': False}"
+ti.init(arch=ti.cpu, **opts)
 backend._state.update(arch="cpu", request=("cpu", None), threads=None)
 import vlyap_taichi as vl
 from vlyap_taichi.grid import Grid
@@ -114,8 +117,9 @@ def per_point_step(asm: str, W: int) -> dict:
         ),
         key=span,
     )
-    outer = [r for r in loops if r[0] <= stage[0] and r[1] >= stage[1] and r != stage]
-    step = min(outer, key=span)
+    thread = max(loops, key=span)  # the loop over the task's threads (gathers, steps, stores)
+    outer = [r for r in loops if r[0] <= stage[0] and r[1] >= stage[1] and r[0] != thread[0]]
+    step = (min(r[0] for r in outer), max(r[1] for r in outer))  # rotated loops: the union
     cs, ct = counts(lines[stage[0] : stage[1] + 1]), counts(lines[step[0] : step[1] + 1])
     keys = sorted(set(cs) | set(ct))
     return {
@@ -126,11 +130,12 @@ def per_point_step(asm: str, W: int) -> dict:
     }
 
 
-def dump(dof: int, method: str, keep: Path | None) -> str:
+def dump(dof: int, method: str, keep: Path | None, options: dict) -> str:
     d = Path(keep or tempfile.mkdtemp(prefix="vlyap-asm-"))
     d.mkdir(parents=True, exist_ok=True)
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    subprocess.run([sys.executable, "-c", CHILD, str(dof), method], cwd=d, env=env, check=True, capture_output=True)
+    cmd = [sys.executable, "-c", CHILD, str(dof), method, repr(options)]
+    subprocess.run(cmd, cwd=d, env=env, check=True, capture_output=True)
     files = sorted(d.glob("taichi_kernel_cpu_llvm_ir_optimized_asm_*.s"), key=lambda p: p.stat().st_size)
     return files[-1].read_text()  # the step kernel is by far the largest
 
@@ -141,6 +146,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--method", default="rk4")
     ap.add_argument("--keep", default=None, help="keep the assembly files in this directory (one per DOF)")
     ap.add_argument("--json", default=None)
+    ap.add_argument("--init", default="{}", help="ti.init options over vlyap's, e.g. \"{'fast_math': False}\"")
     a = ap.parse_args(argv)
     sys.path.insert(0, str(ROOT))
     from vlyap_taichi.engine.lanes import lanes_for
@@ -165,7 +171,7 @@ def main(argv: list[str] | None = None) -> int:
     for dof in (int(v) for v in a.dofs.split(",")):
         keep = Path(a.keep) / f"dof{dof}" if a.keep else None
         n = {2: 2, 3: 3, 5: 5}[dof]
-        r = per_point_step(dump(dof, a.method, keep), lanes_for(n))
+        r = per_point_step(dump(dof, a.method, keep, ast.literal_eval(a.init)), lanes_for(n))
         out[dof] = r
         p = r["per_point_step"]
         print(f"| {dof} | {r['W']} | " + " | ".join(f"{p.get(k, 0):g}" for k in cols) + " |", flush=True)

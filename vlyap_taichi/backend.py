@@ -19,9 +19,22 @@ class BackendError(RuntimeError):
     """Taichi could not be initialised as asked (or was already initialised differently)."""
 
 
+#: the ``ti.init`` options of every vlyap process (besides arch and threads).
+#: advanced_optimization=False: Taichi's own IR optimiser is superlinear in kernel size and
+#: took most of the compile time of the multi-lane kernels (2-DOF, 8 lanes: 10 s -> 2.3 s
+#: cold), while LLVM's -O3 that runs after it gives the same machine code speed.
+#: fast_math=False: with it Taichi marks the CPU arithmetic ``reassoc ninf nsz`` and lets LLVM
+#: fuse multiplies and adds (FMA); the 2-DOF kernel ran up to 2x faster, but a point's exponents
+#: then depended on the launch it ran in (six bitwise launch-grouping tests failed), while vlyap's
+#: results must not depend on how points are grouped (benchmarks/README.md).
+INIT_OPTIONS: dict[str, object] = dict(
+    default_fp=ti.f64, default_ip=ti.i32, fast_math=False, offline_cache=True, advanced_optimization=False
+)
+
+
 def init(arch: str = "cpu", threads: int | None = None) -> str:
-    """Initialise Taichi once (float64, fast_math off, offline cache on, Taichi IR optimiser off);
-    return the arch in use.
+    """Initialise Taichi once (:data:`INIT_OPTIONS`: float64, fast_math off, offline cache on,
+    Taichi IR optimiser off); return the arch in use.
 
     Later calls with the same request are no-ops; a different request after initialisation is
     refused, since Taichi cannot be re-initialised without discarding compiled kernels.
@@ -35,13 +48,7 @@ def init(arch: str = "cpu", threads: int | None = None) -> str:
                 f"Taichi is already initialised with {_state['request']}, cannot switch to {req} in this process"
             )
         return str(_state["arch"])
-    # advanced_optimization=False: Taichi's own IR optimiser is superlinear in kernel size and
-    # took most of the compile time of the multi-lane kernels (2-DOF, 8 lanes: 10 s -> 2.3 s
-    # cold), while LLVM's -O3 that runs after it gives the same machine code speed
-    # (benchmarks/README.md).
-    kwargs: dict[str, object] = dict(
-        default_fp=ti.f64, default_ip=ti.i32, fast_math=False, offline_cache=True, advanced_optimization=False
-    )
+    kwargs: dict[str, object] = dict(INIT_OPTIONS)
     if threads is not None:
         if threads < 1:
             raise BackendError(f"threads must be >= 1, got {threads}")
