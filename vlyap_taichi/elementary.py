@@ -8,9 +8,10 @@ surrounding model code and the sine and cosine of one angle share a single range
 Accuracy (proved by ``tests/test_elementary.py`` over dense samples against NumPy/glibc):
 relative error <= 2e-15 (measured: a few 1e-16) for ``atan`` on all doubles and for ``sincos``
 on |x| <= 1e5 rad (the magic formula uses |x| < C pi / 2), evaluated both on scalars and on
-lane vectors. Taichi marks the scalarised vector arithmetic ``reassoc ninf nsz`` even without
-fast_math, so nothing here relies on an expression surviving unreassociated except where the
-tests prove it does.
+lane vectors. The kernels are compiled without fast_math (``backend.INIT_OPTIONS``), and then
+Taichi 1.7.4's LLVM IR carries no fast-math flags (no reassociation, no FMA contraction; with
+fast_math it marks the arithmetic ``reassoc ninf nsz``, which would break the three-part
+reduction of sincos); the tests compile them the same way.
 
 References: S. L. Moshier, *Methods and Programs for Mathematical Functions* (1989), Cephes
 ``atan.c`` (range reduction at tan(3 pi / 8) and 0.66, rational approximation P4/Q5); Sun
