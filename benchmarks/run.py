@@ -13,8 +13,9 @@ measures, in one run:
   conditioning measured by re-running the baseline with dt changed by one ulp;
 * the **limit row** (2-/3-DOF): the same algorithm in C with 8 AVX-512 lanes and glibc's vector
   libm (``limit/limit.c``), compiled now with the system compiler (skipped with a note when there
-  is none), on the same grid and threads; every row is printed as a ratio to it (to the 3-DOF
-  limit where its own DOF has none), and its exponents are compared with vlyap's;
+  is none), on the same grid and threads, run with the fixed-step rows; every row is printed as
+  a ratio to it (its DOF's limit on the same grid, else the 3-DOF one), and its exponents are
+  compared with the fixed-step row's;
 * the **straightforward Taichi kernel** (2-/3-DOF, ``limit/straight.py``: one point per thread,
   ``ti.atan2``/``ti.sin``/``ti.cos``), its time as a ratio to vlyap's.
 
@@ -129,6 +130,13 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--baseline-rev", default=None, help="git revision whose kernel is the ratio baseline")
     ap.add_argument("--no-limit", action="store_true", help="skip the C limit row")
+    ap.add_argument(
+        "--repeat",
+        type=int,
+        default=1,
+        help="run each row's kernel, its C limit and the straightforward kernel this many times, "
+        "alternating; the minimum of each is reported (the baseline runs once)",
+    )
     ap.add_argument("--no-straight", action="store_true", help="skip the straightforward Taichi kernel")
     ap.add_argument("--json", default=None, help="write the results here")
     ap.add_argument("--smoke", action="store_true", help="tiny grid and horizon: a few seconds")
@@ -205,21 +213,40 @@ def main(argv: list[str] | None = None) -> int:
                 "max_abs_change_well_conditioned": float(np.nanmax(diff[good], initial=0.0)),
                 "nan_pattern_equal": bool(np.array_equal(np.isnan(s), np.isnan(s0))),
             }
-        if dof in (2, 3) and limit_exe is not None:
-            r["limit"] = limit_row(limit_exe, dof, nvy, nw, t_end, a.dt, n_threads, np.load(out), good)
+        # the row's kernel, the C limit and the straightforward kernel, alternating, a.repeat times;
+        # the minimum of each (the machine's load moves single runs by 10-30 %)
+        runs, lim_runs, st_runs = [run["kernel_s"]], [], []
+        for k in range(a.repeat):
+            if k > 0:
+                runs.append(child(ROOT, cache, [str(dof), method, a.threads, "run", str(out), *grid])["kernel_s"])
+            if dof in (2, 3) and method == "rk4" and limit_exe is not None:
+                lim_runs.append(limit_row(limit_exe, dof, nvy, nw, t_end, a.dt, n_threads, np.load(out), good))
+            if dof in (2, 3) and method == "rk4" and not a.no_straight:
+                sout = work / f"straight-{row}.npy"
+                st = limit.run_straight(dof, nvy, nw, t_end, a.dt, a.threads, sout, work / f"scache-{row}")
+                st_runs.append(st)
+        r["run_s"], r["run_s_all"] = min(runs), runs
+        r["point_steps_per_s"] = n_points * steps / r["run_s"]
+        if "baseline" in r:
+            r["baseline"]["speedup"] = r["baseline"]["run_s"] / r["run_s"]
+        if "numpy" in r:
+            r["speedup_vs_numpy"] = r["numpy_s_scaled"] / r["run_s"]
+        if lim_runs:
+            r["limit"] = min(lim_runs, key=lambda x: x["run_s"])
+            r["limit"]["run_s_all"] = [x["run_s"] for x in lim_runs]
             limits[(dof, nvy, nw, t_end)] = r["limit"]["run_s"]
         lim = limits.get((dof, nvy, nw, t_end)) or limits.get((3, nvy, nw, t_end))
         if lim:
             r["ratio_to_limit"] = r["run_s"] / lim
             r["limit_dof"] = dof if (dof, nvy, nw, t_end) in limits else 3
-        if dof in (2, 3) and method == "rk4" and not a.no_straight:
-            sout = work / f"straight-{row}.npy"
-            st = limit.run_straight(dof, nvy, nw, t_end, a.dt, a.threads, sout, work / f"scache-{row}")
+        if st_runs:
+            sec = min(x["kernel_s"] for x in st_runs)
             r["straight"] = {
-                "run_s": st["kernel_s"],
-                "compile_s": st["compile_s"],
-                "speedup": st["kernel_s"] / r["run_s"],
-                "max_abs_change": limit.max_change(np.load(sout), np.load(out)),
+                "run_s": sec,
+                "run_s_all": [x["kernel_s"] for x in st_runs],
+                "compile_s": st_runs[0]["compile_s"],
+                "speedup": sec / r["run_s"],
+                "max_abs_change": limit.max_change(np.load(work / f"straight-{row}.npy"), np.load(out)),
             }
         rows.append(r)
         print(format_row(r), flush=True)
