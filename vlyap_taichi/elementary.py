@@ -8,9 +8,10 @@ surrounding model code and the sine and cosine of one angle share a single range
 Accuracy (proved by ``tests/test_elementary.py`` over dense samples against NumPy/glibc):
 relative error <= 2e-15 (measured: a few 1e-16) for ``atan`` on all doubles and for ``sincos``
 on |x| <= 1e5 rad (the magic formula uses |x| < C pi / 2), evaluated both on scalars and on
-lane vectors. Taichi marks the scalarised vector arithmetic ``reassoc ninf nsz`` even without
-fast_math, so nothing here relies on an expression surviving unreassociated except where the
-tests prove it does.
+lane vectors. The kernels are compiled without fast_math (``backend.INIT_OPTIONS``), and then
+Taichi 1.7.4's LLVM IR carries no fast-math flags (no reassociation, no FMA contraction; with
+fast_math it marks the arithmetic ``reassoc ninf nsz``, which would break the three-part
+reduction of sincos); the tests compile them the same way.
 
 References: S. L. Moshier, *Methods and Programs for Mathematical Functions* (1989), Cephes
 ``atan.c`` (range reduction at tan(3 pi / 8) and 0.66, rational approximation P4/Q5); Sun
@@ -108,11 +109,13 @@ def sincos(x: ti.f64):
     s = _sin_kernel(r, z)
     c = _cos_kernel(z)
     q = kf - 4.0 * ti.floor(kf * 0.25)  # quadrant 0, 1, 2 or 3 (exact, as a double)
-    odd = (q == 1.0) | (q == 3.0)
+    # one comparison per decision, no OR of comparisons: LLVM's SLP vectoriser left
+    # `(q == 1) | (q == 3)` as eight scalar compares and a mask built bit by bit
+    odd = (q - 2.0 * ti.floor(q * 0.5)) > 0.5  # q = 1 or 3
     sn = ti.select(odd, c, s)
     cs = ti.select(odd, s, c)
-    sn = ti.select(q >= 2.0, -sn, sn)
-    cs = ti.select((q == 1.0) | (q == 2.0), -cs, cs)
+    sn = ti.select(q > 1.5, -sn, sn)  # q = 2 or 3
+    cs = ti.select(ti.abs(q - 1.5) < 1.0, -cs, cs)  # q = 1 or 2
     return sn, cs
 
 
