@@ -39,9 +39,10 @@ STATUS_TEXT = {
     STATUS_STEP_LIMIT: "failed: adaptive sub-step limit reached within one output step",
 }
 
-#: sub-stepping methods report a direction's exponent from the Gram-Schmidt logs where RK4
-#: resolved it (max |q_j^T J q_j| * h <= Z_RESOLVED along the run), else from the quadrature
-Z_RESOLVED = 0.25
+#: sub-stepping methods report a direction's exponent from the Gram-Schmidt logs where the step
+#: resolved it (max |q_j^T J q_j| * h <= the stepper's z_resolved along the run; RK4: Z_RESOLVED),
+#: else from the quadrature
+Z_RESOLVED = Stepper.z_resolved
 
 #: sub-stepping lanes: launches of at most this many output steps, the points regrouped by the
 #: sub-steps each took in the previous one (lane-mates of similar cost; measured: 98 % of the lane
@@ -263,11 +264,11 @@ class LyapunovRun:
             logs = np.full((self.N, n), np.nan)
         elif self._substeps:
             # per column: the discrete Gram-Schmidt logs where RK4 resolved that direction
-            # throughout (max |q_j^T J q_j| h <= Z_RESOLVED), else the continuous-QR quadrature
+            # throughout (max |q_j^T J q_j| h <= z_resolved), else the continuous-QR quadrature
             # with the trapezoid's last half-interval: rq at the current state, weight h_last / 2
             rq = self._rayleigh()
             acc = acc + 0.5 * facc[:, K.single(n, K.F_HPREV), None] * rq
-            resolved = facc[:, _cols(n, K.F_ZCOL)] <= Z_RESOLVED
+            resolved = facc[:, _cols(n, K.F_ZCOL)] <= self.integrator.z_resolved
             logs = np.where(resolved, facc[:, _cols(n, K.F_GS)], acc)
         else:
             logs = acc + np.log(facc[:, _cols(n, K.F_PEND)])

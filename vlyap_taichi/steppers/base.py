@@ -30,6 +30,10 @@ class Stepper:
     name: ClassVar[str] = ""
     description: ClassVar[str] = ""
     substeps: ClassVar[bool] = False
+    #: ``substeps`` steppers: a direction's exponent comes from the Gram-Schmidt logs where
+    #: max |q_j^T J q_j| h <= z_resolved along the run (the step resolves it), else from the
+    #: continuous-QR quadrature of the Rayleigh quotients the step returns
+    z_resolved: ClassVar[float] = 0.25
 
     # -- what the engine asks -------------------------------------------------------------------
 
