@@ -39,5 +39,6 @@ def test_default_vs_fixed_smoke(tmp_path):
     )  # fmt: skip
     assert p.returncode == 0, p.stderr[-2000:]
     (row,) = json.loads(out.read_text())["rows"]
-    assert row["dof"] == 3 and row["points"] == 12 and row["n_failed_default"] == 0
-    assert row["substeps_over_fixed"] >= 1.0 and row["ratio"] > 0
+    (method,) = row["ratio"]
+    assert row["dof"] == 3 and row["points"] == 12 and row["methods"][method]["n_failed"] == 0
+    assert row["methods"][method]["substeps_over_fixed"] >= 1.0 and row["ratio"][method] > 0
