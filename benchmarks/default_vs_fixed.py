@@ -3,7 +3,7 @@
 
     python benchmarks/default_vs_fixed.py                        # 2- and 3-DOF, both roads, T = 100 s
     python benchmarks/default_vs_fixed.py --cases 5:low --reps 1 --json out.json
-    python benchmarks/default_vs_fixed.py --cases 5:high,5:low --method rk4-rho,exprb --grid 21x13
+    python benchmarks/default_vs_fixed.py --cases 5:high,5:low --method rk4-rho,exp-midpoint --grid 21x13
 
 For each case all methods run in this one process, alternating (rk4, method 1, method 2, rk4, ...)
 so that machine noise hits them alike; the kernel time of each run (``meta.timings.kernel_s``,

@@ -2,7 +2,7 @@
 every exponent against the tight rk4-rho reference (dt / 4 and zmax / 4, what ``vlyap converge``
 calls the finer setting), relative to max(1, |lambda|).
 
-    python benchmarks/spectrum_accuracy.py --roads high,low --method exprb,rk4-rho
+    python benchmarks/spectrum_accuracy.py --roads high,low --method exp-midpoint,rk4-rho
 
 The reference spectra are computed once and kept in ``benchmarks/results/spectra-5dof-21x13-ROAD-
 rk4-rho-tight.npz`` (``--recompute`` redoes them); each method's spectra go beside them as
@@ -61,7 +61,7 @@ def compare(run: dict[str, np.ndarray], ref: dict[str, np.ndarray], tol: float) 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--roads", default="high,low")
-    ap.add_argument("--method", default="exprb", help="comma list of methods")
+    ap.add_argument("--method", default="exp-midpoint", help="comma list of methods")
     ap.add_argument("--t-end", type=float, default=100.0)
     ap.add_argument("--tol", type=float, default=1e-3)
     ap.add_argument("--threads", default="all")

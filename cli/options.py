@@ -194,13 +194,13 @@ def opt_refine() -> Any:
 opt_t_end = _forms("--t-end", (100.0, "Horizon T [s]."), phase=(20.0, "Length of each trajectory [s]."))
 opt_dt = _forms(
     "--dt",
-    (0.01, "Output step [s]: the RK4 step (rk4) or the largest sub-step (rk4-rho, exprb); T/dt whole."),
+    (0.01, "Output step [s]: the RK4 step (rk4) or the largest sub-step (rk4-rho, exp-midpoint); T/dt whole."),
     phase=(0.01, "Output step [s]; RK4 sub-steps resolve stiff modes as in `vlyap run --method rk4-rho`."),
 )
 
 
 opt_renorm = _simple(
-    1, "--renorm", help="Gram-Schmidt every N steps (>= 1; rk4 only, rk4-rho and exprb: every sub-step)."
+    1, "--renorm", help="Gram-Schmidt every N steps (>= 1; rk4 only, rk4-rho and exp-midpoint: every sub-step)."
 )
 
 

@@ -81,7 +81,7 @@ def test_the_registered_stepper_is_second_order(midpoint):
     assert 3.5 <= errs[0] / errs[1] <= 4.5
 
 
-@pytest.mark.parametrize("name", ["rk4", "rk4-rho", "exprb"])
+@pytest.mark.parametrize("name", ["rk4", "rk4-rho", "exp-midpoint"])
 def test_every_field_is_in_the_record_and_changes_it(name):
     """The record (result metadata, sweep fingerprint) names every parameter of the stepper, and
     changing any one changes the record."""

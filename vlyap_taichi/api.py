@@ -348,7 +348,7 @@ CONVERGE_SUM_TOL = 1e-3
 
 def refined_settings(dt: float, method: str | Stepper, renorm: int, factor: int = 4) -> dict[str, Any]:
     """The ``factor``-times finer setting: dt / factor and the stepper's own finer setting
-    (:meth:`Stepper.refined`: rk4-rho zmax / factor, exprb its step bounds / factor); the
+    (:meth:`Stepper.refined`: rk4-rho zmax / factor, exp-midpoint its step bounds / factor); the
     Gram-Schmidt interval is kept the same in time."""
     integ = get_integrator(method)
     finer = integ.refined(factor)

@@ -7,7 +7,7 @@ call it); a new method is one module plus one line below.
 from __future__ import annotations
 
 from .base import Stepper
-from .exprb import ExpRB
+from .exp_midpoint import ExpMidpoint
 from .rk4 import RK4
 from .rk4_rho import RK4Rho
 
@@ -24,6 +24,6 @@ def register(stepper: Stepper) -> Stepper:
 
 register(RK4())
 register(RK4Rho())
-register(ExpRB())
+register(ExpMidpoint())
 
-__all__ = ["Stepper", "RK4", "RK4Rho", "ExpRB", "STEPPERS", "register"]
+__all__ = ["Stepper", "RK4", "RK4Rho", "ExpMidpoint", "STEPPERS", "register"]

@@ -1,5 +1,5 @@
-"""The exponential stepper ``exprb``: exact frozen-mode exponents at steps where h lambda = -100,
-the Lorenz spectrum beside a decoupled -1e4 mode, the trace identity on the 5-DOF model, its
+"""The exponential stepper ``exp-midpoint``: exact frozen-mode exponents at steps where
+h lambda = -100, the Lorenz spectrum beside a decoupled -1e4 mode, the trace identity on the 5-DOF model, its
 tangent against finite differences of its own state map, lanes against one point, and its
 exponential against an independent one."""
 
@@ -20,7 +20,7 @@ from vlyap_taichi.models import LORENZ, VEHICLE_MODELS, linear_model
 from vlyap_taichi.models.base import Model
 from vlyap_taichi.steppers import STEPPERS
 
-EXPRB = STEPPERS["exprb"]
+EXPM = STEPPERS["exp-midpoint"]
 LORENZ_SPECTRUM = np.array([0.9056, 0.0, -14.5723])
 LORENZ_P = np.array([10.0, 28.0, 8.0 / 3.0])
 STIFF = -1e4
@@ -63,7 +63,7 @@ def test_stiff_linear_system_gives_the_exact_propagators_exponents(normal):
     A = R @ core @ R.T
     h, T = 0.01, 10.0
     run, snap, snaps = lyapunov_spectrum(
-        linear_model(2), np.ones((1, 2)), A.ravel(), t_end=T, dt=h, integrator=EXPRB, snapshot_times=[5.0]
+        linear_model(2), np.ones((1, 2)), A.ravel(), t_end=T, dt=h, integrator=EXPM, snapshot_times=[5.0]
     )
     assert snap.status[0] == 0
     exact = exact_finite_time(A, h, round(T / h))
@@ -102,7 +102,7 @@ def test_lorenz_with_a_stiff_mode_at_a_step_rk4_cannot_take():
     x0 = np.array([[1.0, 1.0, 1.0, 1.0], [-3.0, 2.0, 20.0, -2.0], [5.0, -5.0, 30.0, 0.5]])
     t0, t1 = 50.0, 1050.0
     _, snap, snaps = lyapunov_spectrum(
-        model, x0, LORENZ_P, t_end=t1, dt=0.01, integrator=EXPRB, snapshot_times=[t0], chunk_steps=100_000
+        model, x0, LORENZ_P, t_end=t1, dt=0.01, integrator=EXPM, snapshot_times=[t0], chunk_steps=100_000
     )
     assert np.all(snap.status == 0)
     spec = (snap.spectrum * t1 - snaps[t0].spectrum * t0) / (t1 - t0)
@@ -119,7 +119,7 @@ def test_trace_identity_on_the_5dof_model(road):
     mp = model_params("sedan", road)
     pts = Grid(nvy=3, nw=3).points()
     x0 = full_states(pts, 5, 30.0, mp)
-    _, snap, _ = lyapunov_spectrum(model, x0, mp.vector(), t_end=5.0, dt=0.01, integrator=EXPRB)
+    _, snap, _ = lyapunov_spectrum(model, x0, mp.vector(), t_end=5.0, dt=0.01, integrator=EXPM)
     assert np.all(snap.status == 0)
     s = snap.spectrum.sum(axis=1)
     assert np.max(np.abs(s - snap.trace_mean) / np.maximum(1.0, np.abs(s))) <= 1e-10
@@ -127,7 +127,7 @@ def test_trace_identity_on_the_5dof_model(road):
 
 def one_step(model: Model, x0: np.ndarray, p: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
     """States after one step h and the first tangent column (e^{hJ} e_1: frame column times its norm)."""
-    run = LyapunovRun(model, x0, p, dt=h, integrator=dataclasses.replace(EXPRB, kink_bisections=0), lanes=False)
+    run = LyapunovRun(model, x0, p, dt=h, integrator=dataclasses.replace(EXPM, kink_bisections=0), lanes=False)
     run.advance(1)
     first_log = run._facc.to_numpy()[:, K.block(model.n, K.F_GS)]  # ln of the first Gram-Schmidt norm
     return run.state(), run.frame_now()[:, :, 0] * np.exp(first_log)[:, None]
@@ -143,7 +143,8 @@ def fd_column(model: Model, x: np.ndarray, p: np.ndarray, h: float, eps: float =
 
 
 def test_tangent_is_the_derivative_of_the_state_map_on_a_linear_system():
-    """x' = A x: the state map is e^{hA} x exactly, and the tangent e^{hA} is its derivative."""
+    """x' = A x: the state map is e^{hA} x exactly (the linearisation is the system), and the
+    tangent e^{hA} is its derivative."""
     A = rotation(0.3) @ np.array([[-1.0, 300.0], [0.0, -2000.0]]) @ rotation(0.3).T
     x = np.array([1.0, -2.0])
     _, col = one_step(linear_model(2), x[None], A.ravel(), 0.01)
@@ -153,9 +154,9 @@ def test_tangent_is_the_derivative_of_the_state_map_on_a_linear_system():
 
 
 def test_tangent_agrees_with_the_state_maps_derivative_to_third_order():
-    """Lorenz: the tangent e^{h J(midpoint)} and the derivative of the state map x + h phi1(hJ) f
-    both equal the flow's tangent I + hJ + h^2 (J^2 + J'f) / 2 + O(h^3) (second-order methods), so
-    they differ by O(h^3): the difference falls 8x when h is halved."""
+    """Lorenz: the tangent e^{h J(xm)} and the derivative of the state map both equal the flow's
+    tangent I + hJ + h^2 (J^2 + J'f) / 2 + O(h^3) (second-order methods), so they differ by
+    O(h^3): the difference falls 8x when h is halved."""
     x = np.array([-3.0, 2.0, 20.0])
     errs = []
     for h in (0.004, 0.002):
@@ -173,8 +174,8 @@ def test_lanes_equal_one_point(road):
     x0, pvec, case = _points(model, road, 4 * lanes_for(model.n) + 3, 7)
     x0[5, 0] = 1e305
     x0[6] = [0.0, 0.0, 0.4, 1.0, 1.0]  # slow from the start: the stiff wheel modes (h rho > z_max)
-    a = _run(model, x0, pvec, case, EXPRB, None, (30, 45, 25))
-    b = _run(model, x0, pvec, case, EXPRB, False, (30, 45, 25))
+    a = _run(model, x0, pvec, case, EXPM, None, (30, 45, 25))
+    b = _run(model, x0, pvec, case, EXPM, False, (30, 45, 25))
     assert a[0].status[5] == 1
     ok = a[0].status == 0
     assert (a[2]["rk4_steps"][ok] / a[2]["steps_done"][ok]).max() > 1.5
@@ -221,8 +222,8 @@ def test_expm_against_the_eigen_decomposition():
 
 def test_the_finer_setting_divides_the_sub_step_bounds():
     """`vlyap converge`'s finer setting: dt / 4 and the stepper's step bounds / 4."""
-    fine = refined_settings(0.01, "exprb", 1)
+    fine = refined_settings(0.01, "exp-midpoint", 1)
     st = fine["method"]
-    assert fine["dt"] == 0.0025 and st.name == "exprb"
-    assert st.h_max == EXPRB.h_max / 4 and st.h_slow == EXPRB.h_slow / 4 and st.z_max == EXPRB.z_max / 4
-    assert st.max_substeps == 4 * EXPRB.max_substeps
+    assert fine["dt"] == 0.0025 and st.name == "exp-midpoint"
+    assert st.h_max == EXPM.h_max / 4 and st.h_slow == EXPM.h_slow / 4 and st.z_max == EXPM.z_max / 4
+    assert st.max_substeps == 4 * EXPM.max_substeps
