@@ -29,6 +29,15 @@ INV_FACT = tuple(1.0 / math.factorial(k) for k in range(DEGREE + 1))
 LN2 = math.log(2.0)
 
 
+@ti.func
+def matvec(A: ti.template(), v: ti.template()):
+    """A v per lane: (n*n, W) x (n, W) -> (n, W)."""
+    n = ti.static(v.n)
+    return ti.Matrix.rows(
+        [lane_sum([A[r * n + c, :] * v[c, :] for c in ti.static(range(n))]) for r in ti.static(range(n))]
+    )
+
+
 def make_expm(n: int, W: int, with_vector: bool) -> Callable[..., Any]:
     """The lane ``ti.func`` ``expm(A (n*n, W), b (n, W)) -> (E = e^A (n*n, W), v = phi1(A) b
     (n, W))``; with ``with_vector`` False, b is ignored and v is zero."""
@@ -64,13 +73,6 @@ def make_expm(n: int, W: int, with_vector: bool) -> Callable[..., Any]:
             c = [ti.select(it == 0, INV_FACT[4 + i], INV_FACT[i]) for i in ti.static(range(4))]
             acc = block(B, B2, B3, c) + tangent_product(B4, acc)
         return acc
-
-    @ti.func
-    def matvec(A: ti.template(), v: ti.template()):
-        """A v per lane: (n*n, W) x (n, W) -> (n, W)."""
-        return ti.Matrix.rows(
-            [lane_sum([A[r * n + c, :] * v[c, :] for c in ti.static(range(n))]) for r in ti.static(range(n))]
-        )
 
     @ti.func
     def phi1_taylor(B: ti.template(), b: ti.template()):

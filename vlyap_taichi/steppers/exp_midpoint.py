@@ -33,7 +33,7 @@ from typing import Any
 
 import taichi as ti
 
-from ..engine.expm import make_expm
+from ..engine.expm import make_expm, matvec
 from ..engine.givens import make_frame_step
 from ..engine.lanes import axpy_rows, lane_sum
 from .base import Stepper
@@ -141,13 +141,6 @@ class ExpMidpoint(Stepper):
                     acc = acc - A[j * n + k] * y[k]
                 y[j] = acc / A[j * n + j]
             return ti.Matrix.rows(y)
-
-        @ti.func
-        def matvec(A: ti.template(), v: ti.template()):
-            """A v per lane: (n*n, W) x (n, W) -> (n, W)."""
-            return ti.Matrix.rows(
-                [lane_sum([A[r * n + k, :] * v[k, :] for k in ti.static(range(n))]) for r in ti.static(range(n))]
-            )
 
         @ti.func
         def transpose_matvec(A: ti.template(), v: ti.template()):
