@@ -122,6 +122,16 @@ def opt_v_eps() -> Any:
     )
 
 
+def opt_saltation() -> Any:
+    return typer.Option(
+        True,
+        "--saltation/--no-saltation",
+        help="Land on the jumps of f (the sgn factors of eq. 7 where delta != 0) and map the tangent frame "
+        "across each by the saltation matrix; --no-saltation integrates straight across them (the paper's "
+        "convention). No effect at delta = 0.",
+    )
+
+
 # ---------------------------------------------------------------------------------------------
 # The initial points: a vy-w grid (or, for `phase`, the trajectories' start points) or a CSV file
 # ---------------------------------------------------------------------------------------------
@@ -289,13 +299,13 @@ _GROUPABLE: dict[str, tuple[Any, Callable[..., Any]]] = {
     "delta": (float, opt_delta), "v_eps": (float, opt_v_eps), "vy_range": (str, opt_vy_range),
     "w_range": (str, opt_w_range), "nvy": (int, opt_nvy), "nw": (int, opt_nw), "points": (Path | None, opt_points),
     "t_end": (float, opt_t_end), "dt": (float, opt_dt), "renorm": (int, opt_renorm), "method": (str, opt_method),
-    "log_base": (str, opt_log_base), "initial_frame": (str, opt_initial_frame),
+    "log_base": (str, opt_log_base), "initial_frame": (str, opt_initial_frame), "saltation": (bool, opt_saltation),
 }  # fmt: skip
 
 TYRES = ("tyre", "tyre_front", "tyre_rear")
 MODEL = ("dof", "road", "vehicle", "params_file", *TYRES, "set_", "vx0", "delta")
 GRID = ("vy_range", "w_range", "nvy", "nw")
-INTEGRATION = ("t_end", "dt", "renorm", "method", "v_eps", "log_base", "initial_frame")
+INTEGRATION = ("t_end", "dt", "renorm", "method", "v_eps", "log_base", "initial_frame", "saltation")
 CASE = (*MODEL, *GRID, "points", *INTEGRATION)  # one case of `run` and `converge`, in their help's order
 
 

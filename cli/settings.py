@@ -90,6 +90,6 @@ def case_settings(case: Options) -> tuple[dict[str, Any], int]:
     kwargs = dict(
         dof=case.dof, road=case.road, vehicle=vehicle_src, overrides=overrides, vx0=case.vx0, delta=case.delta,
         v_eps=case.v_eps, grid=grid, points=case.points, t_end=case.t_end, dt=case.dt, renorm=case.renorm,
-        method=case.method, log_base=case.log_base, initial_frame_kind=case.initial_frame,
+        method=case.method, log_base=case.log_base, initial_frame_kind=case.initial_frame, saltation=case.saltation,
     )  # fmt: skip
     return kwargs, n_points

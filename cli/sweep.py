@@ -25,6 +25,7 @@ from .options import (
     opt_refine,
     opt_renorm,
     opt_road,
+    opt_saltation,
     opt_set,
     opt_t_end,
     opt_threads,
@@ -56,6 +57,7 @@ def sweep(
     v_eps: float = opt_v_eps(),
     log_base: str = opt_log_base(),
     initial_frame: str = opt_initial_frame(),
+    saltation: bool = opt_saltation(),
     refine: int = opt_refine(),
     refine_param: str | None = typer.Option(
         None,
@@ -96,7 +98,7 @@ def sweep(
         dof=dof, road=road, vehicle=str(params_file) if params_file is not None else vehicle, vx0=vx0, delta=delta,
         grid=grid, t_end=t_end, dt=dt, renorm=renorm, method=method, log_base=log_base,
         initial_frame=initial_frame, v_eps=v_eps, overrides=parse_set_options(set_), refine=refine,
-        refine_param=refine_param,
+        refine_param=refine_param, saltation=saltation,
     )  # fmt: skip
     if netcdf:
         _require("xarray", "--netcdf")

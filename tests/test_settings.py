@@ -35,6 +35,7 @@ def test_every_field_shows_in_the_record():
         "frame": ("random", 3),
         "snapshot_times": (0.5,),
         "sum_only": True,
+        "saltation": False,
     }
     for f in dataclasses.fields(Settings):
         if f.name == "steps":  # follows from t_end and dt

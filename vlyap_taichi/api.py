@@ -35,11 +35,12 @@ DEFAULT_V_EPS = 0.5
 DEFAULTS: dict[str, Any] = dict(
     dof=3, road="high", vehicle="sedan", vx0=30.0, delta=0.0, v_eps=DEFAULT_V_EPS,
     t_end=100.0, dt=0.01, renorm=1, method=DEFAULT_METHOD, log_base="e", initial_frame="identity",
+    saltation=True,
 )  # fmt: skip
 
 #: the defaults of the integration settings (:func:`run_settings`)
 RUN_DEFAULTS: dict[str, Any] = {
-    k: DEFAULTS[k] for k in ("t_end", "dt", "renorm", "method", "log_base", "initial_frame")
+    k: DEFAULTS[k] for k in ("t_end", "dt", "renorm", "method", "log_base", "initial_frame", "saltation")
 }
 
 RUN_LEVEL_SETTABLE = ("mu", "delta", "vx", "v_eps")
@@ -104,6 +105,13 @@ def model_params(
     )  # fmt: skip
 
 
+def switch_summary(crossings: np.ndarray | None) -> dict[str, int]:
+    """meta's record of the switches of f landed on: crossings in all and points that crossed."""
+    c = np.zeros(0, np.int64) if crossings is None else np.asarray(crossings)
+    c = c[c >= 0]  # points not computed (refined grids) hold a negative fill
+    return {"total": int(c.sum()), "points": int((c > 0).sum())}
+
+
 def get_model(dof: int) -> Model:
     if dof not in VEHICLE_MODELS:
         raise InputError(f"unknown --dof {dof}; choose one of: {', '.join(map(str, VEHICLE_MODELS))}")
@@ -145,6 +153,7 @@ def run_settings(
     initial_frame: str,
     snapshot_times: Sequence[float] = (),
     sum_only: bool = False,
+    saltation: bool = True,
 ) -> Settings:
     """Check the integration settings (one-line :class:`InputError`) and return them as one
     :class:`Settings`. Every setting is named by the caller (the defaults: :data:`RUN_DEFAULTS`)."""
@@ -157,7 +166,9 @@ def run_settings(
             raise InputError(f"snapshot time {t:g} s must lie in (0, t_end = {t_end:g}]")
         validate_times(t, dt, 1)
     snaps = tuple(float(t) for t in snapshot_times)
-    return Settings(float(t_end), float(dt), steps, int(renorm), integ, base, frame, snaps, bool(sum_only))
+    return Settings(
+        float(t_end), float(dt), steps, int(renorm), integ, base, frame, snaps, bool(sum_only), bool(saltation)
+    )
 
 
 def check_vx0(dof: int, vx0: float) -> None:
@@ -210,6 +221,7 @@ def compute(
     progress: Callable[[float, float], None] | None = None,
     sum_only: bool = False,
     refine: int = 0,
+    saltation: bool = True,
 ) -> Result:
     """Lyapunov spectrum of every initial point of a vy-w grid (default: the paper's 81 x 51
     grid) or of an explicit list of points, for the 2-, 3- or 5-DOF model.
@@ -221,11 +233,12 @@ def compute(
     ``meta["absent_arrays"]``. ``refine`` = N > 0 refines the grid N levels along the outcome
     boundaries (:mod:`vlyap_taichi.refine`): the result is the equivalent fine grid with a
     ``computed`` array, NaN numbers at the points not computed, and ``meta["refine"]``.
+    ``saltation`` False integrates straight across the jumps of f (the paper's convention).
     """
     model = get_model(int(dof))
     settings = run_settings(
         t_end=t_end, dt=dt, renorm=renorm, method=method, log_base=log_base, initial_frame=initial_frame_kind,
-        snapshot_times=snapshot_times, sum_only=sum_only,
+        snapshot_times=snapshot_times, sum_only=sum_only, saltation=saltation,
     )  # fmt: skip
     integ, base = settings.integrator, settings.log_base
     check_vx0(int(dof), vx0)
@@ -319,6 +332,8 @@ def compute(
         "log_base": settings.base_name,
         "exponent_unit": exponent_unit(base),
         "initial_frame": settings.initial_frame,
+        "saltation": settings.saltation,
+        "switch_crossings": switch_summary(arrays.get("switch_crossings")),
         "settings": settings.record({int(dof): model}),
         "source": source,
         "arch": info["arch"],

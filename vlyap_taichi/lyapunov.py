@@ -51,8 +51,9 @@ REGROUP_STEPS = 100
 #: float diagnostics per point: min |vx| [m/s], smallest step [s]
 DIAG_F = ("min_abs_vx", "min_step")
 #: integer diagnostics per point: sign changes of vx, RK4 steps taken, sub-steps shortened to land
-#: on a kink of the model (each costs the stepper's kink bisections in trial steps)
-DIAG_I = ("vx_sign_changes", "rk4_steps", "kink_landings")
+#: on a kink of the model (each costs the stepper's kink bisections in trial steps), crossings of
+#: the model's switches landed on (saltation runs only)
+DIAG_I = ("vx_sign_changes", "rk4_steps", "kink_landings", "switch_crossings")
 
 _KERNELS: dict[tuple[Any, ...], Any] = {}
 
@@ -132,6 +133,8 @@ class LyapunovRun:
     lanes: bool | None = None
     tangent: bool = True
     escape: float = 1e300
+    #: land on the model's switches (jumps of f) and map the frame by the saltation matrix
+    saltation: bool = True
     steps: int = field(default=0, init=False)
     kernel_seconds: float = field(default=0.0, init=False)
 
@@ -171,7 +174,7 @@ class LyapunovRun:
         facc[:, _cols(n, K.F_PEND)] = 1.0
         facc[:, K.single(n, K.F_VMIN)] = np.abs(x0[:, vi]) if vi >= 0 else np.nan
         facc[:, K.single(n, K.F_HMIN)] = np.inf
-        iacc = np.zeros((N, K.N_INT), np.int64)
+        iacc = np.zeros((N, K.int_columns(self.model)), np.int64)
         iacc[:, K.I_FAIL] = -1
         if self.tangent:
             frame = initial_frame(n, N) if self.frame is None else np.ascontiguousarray(self.frame, np.float64)
@@ -187,8 +190,8 @@ class LyapunovRun:
         max_sub, nbis = self.integrator.limits()
         cfg_f = np.array([self.dt, self.escape, *self.integrator.constants(self.model)], np.float64)
         self._cfg_f = nd(ti.f64, cfg_f.shape, cfg_f)
-        self._cfg_i = np.array([0, 0, self.renorm, max_sub, nbis], np.int32)
-        self._cfg_nd = ti.ndarray(ti.i32, (5,))
+        self._cfg_i = np.array([0, 0, self.renorm, max_sub, nbis, int(self.saltation)], np.int32)
+        self._cfg_nd = ti.ndarray(ti.i32, (K.N_CFG_I,))
 
     @property
     def t(self) -> float:
@@ -322,6 +325,7 @@ class LyapunovRun:
             "vx_sign_changes": i[:, K.I_FLIPS],
             "rk4_steps": i[:, K.I_NRK],
             "kink_landings": i[:, K.I_NLAND],
+            "switch_crossings": i[:, K.I_NSWITCH],
             "fail_step": i[:, K.I_FAIL].astype(np.int32),
             "steps_done": i[:, K.I_DONE].astype(np.int32),
         }
@@ -364,10 +368,13 @@ def lyapunov_spectrum(
     chunk_steps: int = 500,
     progress: Callable[[float, float], None] | None = None,
     tangent: bool = True,
+    saltation: bool = True,
 ) -> tuple[LyapunovRun, Snapshot, dict[float, Snapshot]]:
     """Run the kernel to ``t_end``; returns the run object, the final snapshot and any intermediate
     ones (keyed by time). ``progress(t, t_end)`` is called after every chunk."""
-    run = LyapunovRun(model, x0, params, case, dt, renorm, integrator, frame, log_base, tangent=tangent)
+    run = LyapunovRun(
+        model, x0, params, case, dt, renorm, integrator, frame, log_base, tangent=tangent, saltation=saltation
+    )
     total = steps_for(t_end, dt)
     snaps = {steps_for(t, dt): t for t in snapshot_times if t < t_end}
     taken: dict[float, Snapshot] = {}

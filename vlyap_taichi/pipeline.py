@@ -139,7 +139,7 @@ def run_cases(
         model, x0, rows, t_end=t_end, dt=st.dt, renorm=st.renorm, integrator=st.integrator, case=case_of_point,
         frame=None if st.sum_only else initial_frame(model.n, x0.shape[0], *st.frame), log_base=st.log_base,
         snapshot_times=sorted({*(t for t in st.snapshot_times if t < t_end), *diag_ts}),
-        chunk_steps=chunk_steps, progress=progress, tangent=not st.sum_only,
+        chunk_steps=chunk_steps, progress=progress, tangent=not st.sum_only, saltation=st.saltation,
     )  # fmt: skip
     wall = time.perf_counter() - t0
     snaps[t_end] = final

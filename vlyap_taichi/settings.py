@@ -46,6 +46,9 @@ class Settings:
     snapshot_times: tuple[float, ...] = ()
     #: the state alone, no tangent frame: the exponent sum as the time average of tr J only
     sum_only: bool = False
+    #: land on the model's switches (jumps of f, eq. 7 at delta != 0) and map the frame by the
+    #: saltation matrix; False integrates straight across them (the paper's convention)
+    saltation: bool = True
 
     @property
     def base_name(self) -> str:
@@ -70,6 +73,7 @@ class Settings:
             "initial_frame": self.initial_frame,
             "snapshot_times": list(self.snapshot_times),
             "sum_only": self.sum_only,
+            "saltation": self.saltation,
             "float_type": FLOAT_TYPE,
             "model": {str(d): model_numbers(m) for d, m in models.items()},
             "version": _version.__version__,

@@ -45,24 +45,34 @@ def with_sign_of(a, x):
 
 
 @ti.func
-def regularised_speed(vx, v_eps):
-    """(v~x, dv~x/dvx) [m/s, -] with v~x = sgn(vx) max(|vx|, v_eps), sgn(0) = +1 (low-speed floor)."""
-    small = ti.abs(vx) < v_eps
-    return ti.select(small, with_sign_of(v_eps, vx), vx), ti.select(small, 0.0, 1.0)
+def with_sign(a, pos):
+    """a where the lane mask ``pos`` is set, else -a (exact: only the sign bit changes)."""
+    return ti.select(pos, a, -a)
 
 
 @ti.func
-def slip_angles(vy, w, vx, lf, lr, delta, cos_d, sin_d, v_eps):
-    """alpha_f, alpha_r [rad] of eq. (7) with the sgn(v_xf), sgn(v_xr) factors and their
-    gradients w.r.t. (vy [m/s], w [rad/s], vx [m/s]) as (3, W) blocks."""
-    vt, dvt = regularised_speed(vx, v_eps)
-    vxf = vx * cos_d + (vy + lf * w) * sin_d
+def regularised_speed(vx, v_eps, pos):
+    """(v~x, dv~x/dvx) [m/s, -] with v~x = s max(|vx|, v_eps) (low-speed floor), s = +1 where
+    ``pos`` is set, else -1: s = sgn(vx) (sgn(0) = +1) gives v~x = vx exactly outside the floor; a
+    side frozen across vx = 0 gives the smooth continuation of one side's field."""
+    small = ti.abs(vx) < v_eps
+    same = pos == (vx >= 0.0)
+    return ti.select(small, with_sign(v_eps, pos), with_sign(vx, same)), ti.select(small, 0.0, with_sign(1.0, same))
+
+
+@ti.func
+def slip_angles(vy, w, vx, lf, lr, delta, cos_d, sin_d, v_eps, front_pos, speed_pos):
+    """alpha_f, alpha_r [rad] of eq. (7) and their gradients w.r.t. (vy [m/s], w [rad/s], vx [m/s])
+    as (3, W) blocks. The sgn(v_xf), sgn(v_xr) = sgn(vx) factors (and the floor's sgn(vx)) are +1
+    where the lane masks ``front_pos``, ``speed_pos`` are set, else -1: the signs of v_xf and vx
+    (today's f), or a side frozen by the step loop across a switch of eq. (7)."""
+    vt, dvt = regularised_speed(vx, v_eps, speed_pos)
     uf = (vy + lf * w) / vt
     ur = (vy - lr * w) / vt
-    gf = with_sign_of(1.0 / ((1.0 + uf * uf) * vt), vxf)
-    gr = with_sign_of(1.0 / ((1.0 + ur * ur) * vt), vx)
-    af = with_sign_of(delta - atan(uf), vxf)
-    ar = with_sign_of(-atan(ur), vx)
+    gf = with_sign(1.0 / ((1.0 + uf * uf) * vt), front_pos)
+    gr = with_sign(1.0 / ((1.0 + ur * ur) * vt), speed_pos)
+    af = with_sign(delta - atan(uf), front_pos)
+    ar = with_sign(-atan(ur), speed_pos)
     daf = ti.Matrix.rows([-gf, -gf * lf, gf * uf * dvt])
     dar = ti.Matrix.rows([-gr, gr * lr, gr * ur * dvt])
     return af, ar, daf, dar

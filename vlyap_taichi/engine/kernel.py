@@ -22,6 +22,13 @@ Two drivers share those pieces, chosen by the stepper's ``substeps``:
   kinks (``kink_branch_lanes``) a sub-step that crosses one is cut by bisection to end on it and
   the next crosses it in a short step (RK4 across a kink is only first-order accurate).
 
+Where the model names switching surfaces across which f jumps (``Model.switch_lanes``) and the
+run has saltation on, both drivers freeze each lane's side of every surface for a step, land on
+each crossing and map the frame by the saltation matrix (:mod:`.switches`); the crossing's
+ln |det S| joins the trace integral and, for sub-steps, the quadrature. Lanes whose switches do
+not jump (the 3- and 5-DOF models at delta = 0) or runs without saltation take today's
+arithmetic unchanged.
+
 With the frame off (``frame`` False) only the state and the integral of tr J are advanced: the
 exponent sum as the time average of tr J, without Gram-Schmidt.
 """
@@ -32,6 +39,7 @@ import taichi as ti
 
 from ..elementary import log
 from .lanes import gather_col, gather_cols, gather_frame, gather_params, gram_schmidt, select_rows
+from .switches import make_switching
 
 #: Gram-Schmidt norms are multiplied and their ln taken once per LOG_EVERY renormalisations
 LOG_EVERY = 8
@@ -42,11 +50,13 @@ _DBL_MAX = 1.7976931348623157e308
 F_ACC, F_GS, F_ZCOL, F_PEND = 0, 1, 2, 3  # blocks: logs (or quadrature), GS logs, max |rq| h, pending norms
 F_TRACE, F_VMIN, F_HMIN, F_HPREV, F_HCROSS = 0, 1, 2, 3, 4  # after the blocks
 N_SINGLE_F = 5
-#: per-point integer columns (the status has an array of its own: the driver reads it every launch)
-I_FAIL, I_DONE, I_FLIPS, I_NRK, I_NLAND = range(5)
-N_INT = 5
-#: run-time integer settings
-C_STEP0, C_NSTEPS, C_RENORM, C_MAXSUB, C_NBIS = range(5)
+#: per-point integer columns (the status has an array of its own: the driver reads it every launch),
+#: then one column per switch of the model: the side frozen at the last step's end (+1/-1, 0 none)
+I_FAIL, I_DONE, I_FLIPS, I_NRK, I_NLAND, I_NSWITCH = range(6)
+N_INT = 6
+#: run-time integer settings (C_SALT: land on the model's switches and apply saltation, 0 or 1)
+C_STEP0, C_NSTEPS, C_RENORM, C_MAXSUB, C_NBIS, C_SALT = range(6)
+N_CFG_I = 6
 #: run-time float settings before the stepper's constants
 C_DT, C_BIG = 0, 1
 N_CFG_F = 2
@@ -55,6 +65,11 @@ N_CFG_F = 2
 def float_columns(n: int) -> int:
     """Width of the per-point float array of an n-state model."""
     return 4 * n + N_SINGLE_F
+
+
+def int_columns(model: Any) -> int:
+    """Width of the per-point integer array of a model."""
+    return N_INT + model.n_switches
 
 
 def block(n: int, k: int) -> int:
@@ -115,6 +130,12 @@ def clear_nonfinite_norms(ok: ti.template(), nrm: ti.template()):
         ok &= (nrm[a, :] > 0.0) & (nrm[a, :] <= _DBL_MAX)
 
 
+@ti.func
+def no_switches(Pm: ti.template(), X: ti.template(), iacc: ti.template(), pt: ti.template(), on: ti.template()):
+    """The model names no switches: the parameters as they are."""
+    return Pm
+
+
 def build_advance(model: Any, stepper: Any, W: int, frame: bool = True) -> Any:
     """The chunk kernel ``advance(x, Q, facc, iacc, status, params, case, idx, cfg_f, cfg_i)`` for a model
     and a stepper, W points per thread; ``frame`` False advances states (and tr J) only."""
@@ -134,6 +155,11 @@ def build_advance(model: Any, stepper: Any, W: int, frame: bool = True) -> Any:
             return 0.0
 
     NC = len(stepper.constants(model))
+    ns = model.n_switches
+    switched = ns > 0 and model.switch_lanes is not None
+    sw = make_switching(model, step, W, frame) if switched else {}
+    extend, resolve_step = sw.get("extend", no_switches), sw.get("resolve_step")
+    first_crossing, locate, jump = sw.get("first_crossing"), sw.get("locate"), sw.get("jump")
     B_ACC, B_GS, B_ZC, B_PEND = (block(n, k) for k in (F_ACC, F_GS, F_ZCOL, F_PEND))
     TRc, VMc, HMc, HPc, HXc = (single(n, k) for k in (F_TRACE, F_VMIN, F_HMIN, F_HPREV, F_HCROSS))
 
@@ -165,7 +191,7 @@ def build_advance(model: Any, stepper: Any, W: int, frame: bool = True) -> Any:
             # reach it through global temporaries, reloaded at every use (measured: 3-DOF fixed
             # RK4 1.9x slower)
             step0, nsteps, renorm = cfg_i[C_STEP0], cfg_i[C_NSTEPS], cfg_i[C_RENORM]
-            max_sub, nbis = cfg_i[C_MAXSUB], cfg_i[C_NBIS]
+            max_sub, nbis, salt = cfg_i[C_MAXSUB], cfg_i[C_NBIS], cfg_i[C_SALT]
             dt, big = cfg_f[C_DT], cfg_f[C_BIG]
             C = ti.Vector([cfg_f[N_CFG_F + k] for k in ti.static(range(NC))], ti.f64)
             target = step0 + nsteps
@@ -174,6 +200,9 @@ def build_advance(model: Any, stepper: Any, W: int, frame: bool = True) -> Any:
                 Pm = gather_params(params, case, pt, P)
                 aux = prepare(Pm)
                 X = gather_cols(x, pt, 0, n)
+                # the parameters with each switch's frozen side appended (0 where none is frozen)
+                Pe = extend(Pm, X, iacc, pt, ti.Vector([salt != 0 for _ in ti.static(range(W))], ti.i32))
+                nsw = gather_col(iacc, pt, I_NSWITCH)
                 Qm = ti.Matrix.zero(ti.f64, nn, W)
                 if ti.static(frame):
                     Qm = gather_frame(Q, pt, n)
@@ -190,7 +219,9 @@ def build_advance(model: Any, stepper: Any, W: int, frame: bool = True) -> Any:
                 if ti.static(not substeps):
                     prod = gather_cols(facc, pt, B_PEND, n)  # norms whose ln is still pending
                     for s in range(nsteps):
-                        X1, Q1, dtr, _h, _rq, _k = step(X, Qm, Pm, dt, C, aux)
+                        X1, Q1, dtr, _h, _rq, _k = step(X, Qm, Pe, dt, C, aux)
+                        if ti.static(switched):
+                            resolve_step(X, Qm, Pe, dt, X1, Q1, dtr, nsw, C, aux)
                         ok = alive
                         clear_nonfinite_states(ok, X1, big)
                         if ti.static(frame):
@@ -251,7 +282,7 @@ def build_advance(model: Any, stepper: Any, W: int, frame: bool = True) -> Any:
                         if ti.static(kinks):
                             h_arg = ti.select(hcross > 0.0, ti.min(t_rem, hcross), t_rem)
                             h_arg = ti.select(trial > 0, 0.5 * (lo + hi), h_arg)
-                        X1, Q1, dtr, h, rq, kinked = step(X, Qm, Pm, h_arg, C, aux)
+                        X1, Q1, dtr, h, rq, kinked = step(X, Qm, Pe, h_arg, C, aux)
                         commit = active
                         if ti.static(kinks):
                             first = trial == 0
@@ -289,6 +320,24 @@ def build_advance(model: Any, stepper: Any, W: int, frame: bool = True) -> Any:
                             hcross = ti.select(commit, ti.select(land, 2.0 * (hi - lo), 0.0), hcross)
                             nland += ti.cast(commit & land, ti.i64)
                             trial = ti.select(commit, 0, trial)
+                        jumped = ti.Vector.zero(ti.i32, W)  # sub-steps cut at a switch
+                        ldet = ti.Vector.zero(ti.f64, W)
+                        nrm_pre = ti.Matrix.one(ti.f64, n, W)
+                        if ti.static(switched):
+                            ksw = first_crossing(X, X1, Pe)
+                            jumped = commit & (ksw >= 0)
+                            if jumped.sum() > 0:
+                                Xc, Qc, trc, thc = locate(X, Qm, Pe, h, ksw, jumped, X1, Q1, dtr, C, aux)
+                                X1 = select_rows(jumped, Xc, X1)
+                                dtr = ti.select(jumped, trc, dtr)
+                                h = ti.select(jumped, thc, h)
+                                if ti.static(frame):
+                                    Q1 = select_rows(jumped, Qc, Q1)
+                                    _Qp, nrm_p = gram_schmidt(Q1)
+                                    nrm_pre = nrm_p
+                                ldet = jump(X1, Q1, Pe, ksw, jumped)
+                                dtr += ldet
+                                nsw += ti.cast(jumped, ti.i64)
                         ok = commit
                         clear_nonfinite_states(ok, X1, big)
                         nrm = ti.Matrix.one(ti.f64, n, W)
@@ -309,6 +358,8 @@ def build_advance(model: Any, stepper: Any, W: int, frame: bool = True) -> Any:
                             wq = 0.5 * (hprev + h)
                             zq = ti.abs(rq) * ti.Matrix.rows([h for _ in ti.static(range(n))])  # |rq_j| h
                             lg = select_rows(adv, lg + ti.Matrix.rows([wq for _ in ti.static(range(n))]) * rq, lg)
+                            if ti.static(switched):  # the saltation's own QR factor, ln diag R(S Q)
+                                lg = select_rows(adv & jumped, lg + log(nrm) - log(nrm_pre), lg)
                             zc = select_rows(adv, ti.max(zc, zq), zc)
                             multiply_norms(lgs, prod, nrm, adv, it % LOG_EVERY == 0)
                         hprev = ti.select(adv, h, hprev)
@@ -337,6 +388,12 @@ def build_advance(model: Any, stepper: Any, W: int, frame: bool = True) -> Any:
                             facc[pt[lane], HXc] = hcross[lane]
                             iacc[pt[lane], I_NLAND] = nland[lane]
                 put_cols(x, pt, live, 0, X)
+                if ti.static(switched):
+                    for lane in ti.static(range(W)):
+                        if live[lane]:
+                            iacc[pt[lane], I_NSWITCH] = nsw[lane]
+                            for j in ti.static(range(ns)):
+                                iacc[pt[lane], N_INT + j] = ti.cast(Pe[P + j, lane], ti.i64)
                 put_cols(facc, pt, live, B_ACC, lg)
                 for lane in ti.static(range(W)):
                     if live[lane]:

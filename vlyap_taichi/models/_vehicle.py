@@ -56,7 +56,42 @@ def combined_axle_forces(alpha, dalpha, kappa, dkappa, p: ti.template(), front: 
     return Fl, dFl, Fs, dFs
 
 
+#: the switching surfaces of eq. (7), in this order: v_xf = 0 (the sgn(v_xf) factor) and vx = 0
+#: (sgn(v_xr) = sgn(vx) and the low-speed floor's sgn(vx)); f jumps across each where delta != 0
+S_FRONT, S_SPEED = 0, 1
+
+
+@ti.func
+def front_speed(vy, w, vx, p: ti.template()):
+    """v_xf [m/s], the front wheel's speed along its own axis (eq. 6)."""
+    return vx * p[I["cos_d"], :] + (vy + p[I["lf"], :] * w) * p[I["sin_d"], :]
+
+
+@ti.func
+def on_positive_side(g, p: ti.template(), k: ti.template()):
+    """Lane mask [-]: whether f takes the g >= 0 side of switch k. The step loop may append one row
+    per switch to the parameter matrix (+1 or -1: the side it froze for the step; 0: none); without
+    the row, or where it is 0, the side is the sign of g (sgn(0) = +1), as in eq. (7)."""
+    pos = g >= 0.0
+    if ti.static(p.n > N_PARAMS + k):
+        m = p[N_PARAMS + k, :]
+        pos = ti.select(m == 0.0, pos, m > 0.0)
+    return pos
+
+
+@ti.func
+def switches_planar(vy, w, vx, p: ti.template()):
+    """g = [v_xf, vx] [m/s] of eq. (7)'s switches at the states (vy, w, vx) and the lanes where f
+    jumps across them (delta != 0; at delta = 0 v_xf = vx and the two jumps cancel)."""
+    return ti.Matrix.rows([front_speed(vy, w, vx, p), vx]), ti.select(p[I["sin_d"], :] != 0.0, 1, 0)
+
+
 __all__ = [
+    "S_FRONT",
+    "S_SPEED",
+    "front_speed",
+    "on_positive_side",
+    "switches_planar",
     "N_PARAMS",
     "I",
     "lateral_force",

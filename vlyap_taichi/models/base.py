@@ -52,6 +52,14 @@ class Model:
     #: optional lane ``ti.func`` ``(X, P) -> ivec(W)``: which branch of the model's piecewise terms
     #: (max, |.|, sgn) is active; the sub-stepping engine lands its sub-steps on the kinks where it changes
     kink_branch_lanes: Callable[..., Any] | None = field(default=None, repr=False)
+    #: switching surfaces g_k(x) = 0 across which f jumps: their number and the optional lane
+    #: ``ti.func`` ``(X, P) -> (G (k, W), DG (k*n, W), active (W,))`` giving g_k, grad g_k (row
+    #: k*n + a = dg_k/dx_a) and the lanes where the jumps are genuine. ``rhs_jac_lanes`` reads one
+    #: extra parameter row per switch when the step loop appends them (+1/-1: the side of g_k whose
+    #: f to take, frozen for a step; 0: the side the state is on), so the loop can integrate one
+    #: smooth field per step, land on each crossing and map the frame by the saltation matrix
+    n_switches: int = 0
+    switch_lanes: Callable[..., Any] | None = field(default=None, repr=False)
     #: the sub-stepped method's zmax is multiplied by this for the model (3-DOF: 1.5, still inside
     #: RK4's monotone range |z| <= 1.596, fewer sub-steps for its resting cars; 5-DOF: 0.5, for its
     #: stiff wheel-spin modes; measured in README, "Choosing the method")

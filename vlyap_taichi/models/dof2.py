@@ -4,7 +4,7 @@ import taichi as ti
 
 from ..tyres import slip_angles
 from ._outcomes import check_vx_fixed, complete_planar, outcome_converged
-from ._vehicle import N_PARAMS, I, lateral_force
+from ._vehicle import N_PARAMS, S_FRONT, I, front_speed, lateral_force, on_positive_side
 from .base import Model
 
 
@@ -15,7 +15,9 @@ def rhs_2dof_lanes(X: ti.template(), p: ti.template()):
     vx = p[I["vx_fixed"], :]
     m, Iz, lf, lr, cd = p[I["m"], :], p[I["Iz"], :], p[I["lf"], :], p[I["lr"], :], p[I["cos_d"], :]
     inv_m, inv_Iz = 1.0 / m, 1.0 / Iz  # loop-invariant: hoisted, no division per stage
-    af, ar, daf, dar = slip_angles(vy, w, vx, lf, lr, p[I["delta"], :], cd, p[I["sin_d"], :], p[I["v_eps"], :])
+    pf = on_positive_side(front_speed(vy, w, vx, p), p, S_FRONT)
+    sd, v_eps = p[I["sin_d"], :], p[I["v_eps"], :]
+    af, ar, daf, dar = slip_angles(vy, w, vx, lf, lr, p[I["delta"], :], cd, sd, v_eps, pf, vx >= 0.0)
     Fsf, kf = lateral_force(af, p, True)
     Fsr, kr = lateral_force(ar, p, False)
     F = ti.Matrix.rows([-vx * w + (Fsf * cd + Fsr) * inv_m, (Fsf * cd * lf - Fsr * lr) * inv_Iz])
@@ -33,6 +35,15 @@ def rhs_2dof_lanes(X: ti.template(), p: ti.template()):
 
 
 @ti.func
+def switches_2dof_lanes(X: ti.template(), p: ti.template()):
+    """g = v_xf [m/s] (eq. 7's front switch; vx is a parameter), its gradient (2, W) and the lanes
+    where f jumps (delta != 0)."""
+    sd = p[I["sin_d"], :]
+    G = ti.Matrix.rows([front_speed(X[0, :], X[1, :], p[I["vx_fixed"], :], p)])
+    return G, ti.Matrix.rows([sd, p[I["lf"], :] * sd]), ti.select(sd != 0.0, 1, 0)
+
+
+@ti.func
 def inertia_2dof(p: ti.template()):
     """Generalised inertia of each state [kg or kg m^2] (energy scaling for step control)."""
     return ti.Vector([p[I["m"]], p[I["Iz"]]], ti.f64)
@@ -46,6 +57,8 @@ MODEL = Model(
     state_units=("m/s", "rad/s"),
     inertia=inertia_2dof,
     rhs_jac_lanes=rhs_2dof_lanes,
+    n_switches=1,
+    switch_lanes=switches_2dof_lanes,
     speed_index=-1,
     description="2-DOF single-track (lateral, yaw), constant vx",
     dof=2,

@@ -4,7 +4,7 @@ import taichi as ti
 
 from ..tyres import slip_angles
 from ._outcomes import complete_with_speed, outcome_recovered
-from ._vehicle import N_PARAMS, I, lateral_force
+from ._vehicle import N_PARAMS, S_FRONT, S_SPEED, I, front_speed, lateral_force, on_positive_side, switches_planar
 from .base import Model
 
 
@@ -16,7 +16,9 @@ def rhs_3dof_lanes(X: ti.template(), p: ti.template()):
     m, Iz, lf, lr = p[I["m"], :], p[I["Iz"], :], p[I["lf"], :], p[I["lr"], :]
     cd, sd = p[I["cos_d"], :], p[I["sin_d"], :]
     inv_m, inv_Iz = 1.0 / m, 1.0 / Iz  # loop-invariant: hoisted, no division per stage
-    af, ar, daf, dar = slip_angles(vy, w, vx, lf, lr, p[I["delta"], :], cd, sd, p[I["v_eps"], :])
+    pf = on_positive_side(front_speed(vy, w, vx, p), p, S_FRONT)
+    px = on_positive_side(vx, p, S_SPEED)
+    af, ar, daf, dar = slip_angles(vy, w, vx, lf, lr, p[I["delta"], :], cd, sd, p[I["v_eps"], :], pf, px)
     Fsf, kf = lateral_force(af, p, True)
     Fsr, kr = lateral_force(ar, p, False)
     F = ti.Matrix.rows(
@@ -36,6 +38,15 @@ def rhs_3dof_lanes(X: ti.template(), p: ti.template()):
 
 
 @ti.func
+def switches_3dof_lanes(X: ti.template(), p: ti.template()):
+    """g = [v_xf, vx] [m/s] (eq. 7's switches), their gradients (6, W) and the lanes where f jumps."""
+    G, active = switches_planar(X[0, :], X[1, :], X[2, :], p)
+    sd, zero = p[I["sin_d"], :], ti.Vector.zero(ti.f64, X.m)
+    DG = ti.Matrix.rows([sd, p[I["lf"], :] * sd, p[I["cos_d"], :], zero, zero, zero + 1.0])
+    return G, DG, active
+
+
+@ti.func
 def inertia_3dof(p: ti.template()):
     """Generalised inertia of each state [kg or kg m^2] (energy scaling for step control)."""
     return ti.Vector([p[I["m"]], p[I["Iz"]], p[I["m"]]], ti.f64)
@@ -49,6 +60,8 @@ MODEL = Model(
     state_units=("m/s", "rad/s", "m/s"),
     inertia=inertia_3dof,
     rhs_jac_lanes=rhs_3dof_lanes,
+    n_switches=2,
+    switch_lanes=switches_3dof_lanes,
     speed_index=2,
     zmax_factor=1.5,  # h * rho <= 1.5: RK4 still positive and monotone; 1.10 instead of 1.17 sub-steps (low road)
     description="3-DOF single-track (lateral, yaw, longitudinal)",

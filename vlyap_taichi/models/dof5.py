@@ -4,7 +4,16 @@ import taichi as ti
 
 from ..tyres import rows_scaled, slip_angles, slip_ratio, slip_ratio_branch
 from ._outcomes import complete_with_wheels, outcome_recovered
-from ._vehicle import N_PARAMS, I, combined_axle_forces
+from ._vehicle import (
+    N_PARAMS,
+    S_FRONT,
+    S_SPEED,
+    I,
+    combined_axle_forces,
+    front_speed,
+    on_positive_side,
+    switches_planar,
+)
 from .base import Model
 
 
@@ -20,10 +29,12 @@ def rhs_5dof_lanes(X: ti.template(), p: ti.template()):
     kx, ky = p[I["kx"], :], p[I["ky"], :]
     inv_m, inv_Iz, inv_Jw = 1.0 / m, 1.0 / Iz, 1.0 / Jw  # loop-invariant: hoisted, no division per stage
     zero = ti.Vector.zero(ti.f64, X.m)
-    af, ar, daf3, dar3 = slip_angles(vy, w, vx, lf, lr, p[I["delta"], :], cd, sd, v_eps)
+    vxf = front_speed(vy, w, vx, p)  # eq. (6)
+    pf = on_positive_side(vxf, p, S_FRONT)
+    px = on_positive_side(vx, p, S_SPEED)
+    af, ar, daf3, dar3 = slip_angles(vy, w, vx, lf, lr, p[I["delta"], :], cd, sd, v_eps, pf, px)
     daf = ti.Matrix.rows([daf3[0, :], daf3[1, :], daf3[2, :], zero, zero])
     dar = ti.Matrix.rows([dar3[0, :], dar3[1, :], dar3[2, :], zero, zero])
-    vxf = vx * cd + (vy + lf * w) * sd  # eq. (6)
     kf, dkf_dw, dkf_dv = slip_ratio(wf, Re, vxf, v_eps)
     kr, dkr_dw, dkr_dv = slip_ratio(wr, Re, vx, v_eps)
     dkf = ti.Matrix.rows([dkf_dv * sd, dkf_dv * lf * sd, dkf_dv * cd, dkf_dw, zero])
@@ -65,6 +76,15 @@ def inertia_5dof(p: ti.template()):
 
 
 @ti.func
+def switches_5dof_lanes(X: ti.template(), p: ti.template()):
+    """g = [v_xf, vx] [m/s] (eq. 7's switches), their gradients (10, W) and the lanes where f jumps."""
+    G, active = switches_planar(X[0, :], X[1, :], X[2, :], p)
+    sd, zero = p[I["sin_d"], :], ti.Vector.zero(ti.f64, X.m)
+    DG = ti.Matrix.rows([sd, p[I["lf"], :] * sd, p[I["cos_d"], :], zero, zero, zero, zero, zero + 1.0, zero, zero])
+    return G, DG, active
+
+
+@ti.func
 def kink_branch_5dof_lanes(X: ti.template(), p: ti.template()):
     """Branch code [-] per lane of the piecewise terms of eqs. (5)-(7) at the states X (5, W): the
     active term of each slip-ratio denominator, |vx| < v_eps, sgn(vx), sgn(v_xf); f or J has a
@@ -86,6 +106,8 @@ MODEL = Model(
     inertia=inertia_5dof,
     rhs_jac_lanes=rhs_5dof_lanes,
     kink_branch_lanes=kink_branch_5dof_lanes,
+    n_switches=2,
+    switch_lanes=switches_5dof_lanes,
     speed_index=2,
     zmax_factor=0.5,
     rho_min=400.0,

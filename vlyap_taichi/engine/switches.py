@@ -1,0 +1,211 @@
+"""Switches of the right-hand side, in lane form: land on each crossing and map the frame across it.
+
+Where a model names switching surfaces g_k(x) = 0 across which f jumps (``Model.switch_lanes``),
+the step loop freezes each lane's side of every surface for a step (one extra row per switch in
+the lane parameter matrix, +1 or -1, read by the model's ``rhs_jac_lanes``), so each step
+integrates one smooth field. A step that ends on the other side of a surface is cut: the crossing
+time is located on the frozen-side step as a smooth function of its length (Illinois regula falsi,
+to |g| <= SWITCH_TOL times g's change over the step), the partial step is taken to it, the frame
+is mapped by the saltation matrix
+
+    S = I + (f+ - f-) n^T / (n^T f-),   n = grad g_k, f-/f+ the fields of the old/new side there
+
+(Mueller, Chaos Solitons Fractals 5, 1995; Leine & Nijmeijer, Dynamics and Bifurcations of
+Non-Smooth Mechanical Systems, 2004, ch. 3), whose determinant n^T f+ / n^T f- enters the
+exponent sum, and the lane's side flips. Lanes whose switches are not genuine jumps (the model's
+``active`` mask) or runs without saltation keep the rows 0: f takes the side the state is on and
+nothing here changes a bit of their arithmetic.
+"""
+
+from typing import Any
+
+import taichi as ti
+
+from ..elementary import log
+from .lanes import gather_cols, select_rows
+
+#: a crossing is located to |g| <= SWITCH_TOL * |change of g over the step| (or the bracket to
+#: 1e-15 of the step): the crossing time to ~1e-12 of the step, far below RK4's own error
+SWITCH_TOL = 1e-12
+#: pieces a fixed step is cut into at most (crossings per step + 1; a lane still crossing after
+#: them, e.g. sliding along a surface, takes the rest of its step without landing)
+MAX_PIECES = 4
+#: regula falsi iterations at most per crossing (Illinois converges superlinearly: ~6-10 used)
+SWITCH_ITERS = 60
+
+
+def make_switching(model: Any, step: Any, W: int, frame: bool) -> dict[str, Any]:
+    """The lane ``ti.func``s of the switch machinery for ``model`` and the stepper's ``step``:
+    ``extend``, ``first_crossing``, ``locate``, ``jump`` (see each)."""
+    n = model.n
+    ns = model.n_switches
+    P = model.n_params
+    rhs = model.rhs_jac_lanes
+    switches = model.switch_lanes
+
+    @ti.func
+    def put_rows(mask: ti.template(), A: ti.template(), B: ti.template()):
+        """In place: B's lanes where mask is set become A's (A, B (rows, W))."""
+        for r in ti.static(range(A.n)):
+            for lane in ti.static(range(W)):
+                B[r, lane] = ti.select(mask[lane], A[r, lane], B[r, lane])
+
+    @ti.func
+    def row_of(A: ti.template(), k: ti.template()):
+        """Lane vector A[k[lane], lane] for a per-lane row index k (W,) (0 where k is out of range)."""
+        v = ti.Vector.zero(ti.f64, W)
+        for j in ti.static(range(A.n)):
+            v = ti.select(k == j, A[j, :], v)
+        return v
+
+    @ti.func
+    def extend(Pm: ti.template(), X: ti.template(), iacc: ti.template(), pt: ti.template(), on: ti.template()):
+        """Pm with one row per switch appended: the side stored in iacc's columns after the
+        counters (+1/-1) where set, else the state's side (sgn(g), sgn(0) = +1), in the lanes
+        ``on`` whose switches jump; 0 elsewhere."""
+        stored = ti.cast(gather_cols(iacc, pt, iacc.shape[1] - ns, ns), ti.f64)
+        G, _DG, active = switches(X, Pm)
+        live = on & (active != 0)
+        return ti.Matrix.rows(
+            [Pm[k, :] for k in ti.static(range(P))]
+            + [
+                ti.select(live, ti.select(stored[j, :] != 0.0, stored[j, :], ti.select(G[j, :] >= 0.0, 1.0, -1.0)), 0.0)
+                for j in ti.static(range(ns))
+            ]
+        )
+
+    @ti.func
+    def first_crossing(Xa: ti.template(), Xb: ti.template(), Pe: ti.template()):
+        """Per lane, the switch whose frozen side the step Xa -> Xb left first (by the linear
+        estimate of the crossing time), -1 where it left none."""
+        Ga, _DGa, _a = switches(Xa, Pe)
+        Gb, _DGb, _b = switches(Xb, Pe)
+        k = ti.Vector([-1 for _ in ti.static(range(W))], ti.i32)
+        best = ti.Vector([2.0 for _ in ti.static(range(W))], ti.f64)
+        for j in ti.static(range(ns)):
+            m = Pe[P + j, :]
+            ga, gb = m * Ga[j, :], m * Gb[j, :]  # > 0 on the frozen side
+            left = (m != 0.0) & (gb < 0.0)
+            est = ti.max(ga, 0.0) / (ti.max(ga, 0.0) - gb)
+            take = left & (est < best)
+            k = ti.select(take, j, k)
+            best = ti.select(take, est, best)
+        return k
+
+    @ti.func
+    def locate(X0: ti.template(), Q0: ti.template(), Pe: ti.template(), h: ti.template(), k: ti.template(),
+               cr: ti.template(), X1: ti.template(), Q1: ti.template(), tr1: ti.template(), C: ti.template(),
+               aux: ti.template()):  # fmt: skip
+        """The step from X0 (frozen sides Pe) cut at its crossing of switch k in the lanes ``cr``:
+        (state, frame, trace integral, length [s]) of the partial step, by Illinois regula falsi on
+        the step length in [0, h] (X1, Q1, tr1: the whole step); other lanes get the whole step."""
+        G0, _D0, _a0 = switches(X0, Pe)
+        G1, _D1, _a1 = switches(X1, Pe)
+        m = row_of(ti.Matrix.rows([Pe[P + j, :] for j in ti.static(range(ns))]), k)
+        fa = ti.max(m * row_of(G0, k), 0.0)  # the frozen side: g > 0
+        fb = m * row_of(G1, k)
+        tol = SWITCH_TOL * (fa - fb)
+        a = ti.Vector.zero(ti.f64, W)
+        b = h
+        last = ti.Vector.zero(ti.i32, W)  # which end moved last: -1 a, +1 b (Illinois halving)
+        Xc, Qc, trc, th = X1, Q1, tr1, h
+        todo = ti.cast(cr, ti.i32)
+        it = 0
+        while todo.sum() > 0 and it < SWITCH_ITERS:
+            it += 1
+            t = (a * fb - b * fa) / (fb - fa)
+            t = ti.select((t > a) & (t < b), t, 0.5 * (a + b))
+            t = ti.select(todo, t, h)
+            Xt, Qt, trt, ht, _rq, _kk = step(X0, Q0, Pe, t, C, aux)
+            Gt, _Dt, _at = switches(Xt, Pe)
+            ft = m * row_of(Gt, k)
+            Xc = select_rows(todo, Xt, Xc)
+            if ti.static(frame):
+                Qc = select_rows(todo, Qt, Qc)
+            trc = ti.select(todo, trt, trc)
+            th = ti.select(todo, ht, th)
+            done = todo & ((ti.abs(ft) <= tol) | (b - a <= 1e-15 * h))
+            go = todo & (done == 0)
+            right = go & (ft < 0.0)  # the crossing lies before t
+            left = go & (ft >= 0.0)
+            fa = ti.select(left & (last == -1), 0.5 * fa, fa)
+            fb = ti.select(right & (last == 1), 0.5 * fb, fb)
+            b = ti.select(right, t, b)
+            fb = ti.select(right, ft, fb)
+            a = ti.select(left, t, a)
+            fa = ti.select(left, ft, fa)
+            last = ti.select(right, -1, ti.select(left, 1, last))
+            todo = go
+        return Xc, Qc, trc, th
+
+    @ti.func
+    def jump(Xc: ti.template(), Q: ti.template(), Pe: ti.template(), k: ti.template(), cr: ti.template()):
+        """At the crossing Xc of switch k in the lanes ``cr``: flip the frozen side (Pe, in place),
+        map the frame Q by the saltation matrix (in place) and return ln |det S| = ln |n^T f+ /
+        n^T f-| (0 elsewhere, or where n^T f- = 0: a grazing contact, left unmapped)."""
+        Fm = ti.Matrix.zero(ti.f64, n, W)
+        Fp = ti.Matrix.zero(ti.f64, n, W)
+        for side in range(2):  # f- then f+, one inlined copy of the model
+            F, _JJ = rhs(Xc, Pe)
+            if side == 0:
+                Fm = F
+                for j in ti.static(range(ns)):
+                    for lane in ti.static(range(W)):
+                        Pe[P + j, lane] = ti.select(cr[lane] & (k[lane] == j), -Pe[P + j, lane], Pe[P + j, lane])
+            else:
+                Fp = F
+        _G, DG, _act = switches(Xc, Pe)
+        nv = [row_of(ti.Matrix.rows([DG[j * n + a, :] for j in ti.static(range(ns))]), k) for a in ti.static(range(n))]
+        nfm = ti.Vector.zero(ti.f64, W)
+        nfp = ti.Vector.zero(ti.f64, W)
+        for a in ti.static(range(n)):
+            nfm += nv[a] * Fm[a, :]
+            nfp += nv[a] * Fp[a, :]
+        map_ = cr & (nfm != 0.0)
+        inv = ti.select(map_, 1.0 / ti.select(map_, nfm, 1.0), 0.0)
+        if ti.static(frame):
+            for b in ti.static(range(n)):
+                nq = ti.Vector.zero(ti.f64, W)
+                for a in ti.static(range(n)):
+                    nq += nv[a] * Q[a * n + b, :]
+                c = nq * inv
+                for a in ti.static(range(n)):
+                    d = (Fp[a, :] - Fm[a, :]) * c
+                    for lane in ti.static(range(W)):
+                        Q[a * n + b, lane] += d[lane]
+        return ti.select(map_, log(ti.abs(ti.select(map_, nfp * inv, 1.0))), 0.0)
+
+    @ti.func
+    def resolve_step(X: ti.template(), Q: ti.template(), Pe: ti.template(), h: ti.template(), X1: ti.template(),
+                     Q1: ti.template(), tr1: ti.template(), nsw: ti.template(), C: ti.template(),
+                     aux: ti.template()):  # fmt: skip
+        """Fixed steps: where the step X -> X1 of length h left a frozen side, redo it in pieces in
+        place (X1, Q1, trace integral tr1 incl. ln |det S|, sides Pe, crossings counted in nsw):
+        to each crossing (at most MAX_PIECES - 1 per step), jump, and on to the step's end."""
+        k = first_crossing(X, X1, Pe)
+        cr = ti.cast(k >= 0, ti.i32)  # i32: a comparison's u1 lanes would sum modulo 2
+        if cr.sum() > 0:
+            Xs, Qs = X, Q
+            hrem = h + ti.Vector.zero(ti.f64, W)
+            acc = ti.Vector.zero(ti.f64, W)
+            pieces = 0
+            while cr.sum() > 0:
+                pieces += 1
+                Xc, Qc, trc, th = locate(Xs, Qs, Pe, hrem, k, cr, X1, Q1, tr1, C, aux)
+                ldet = jump(Xc, Qc, Pe, k, cr)
+                acc = ti.select(cr, acc + trc + ldet, acc)
+                nsw += ti.cast(cr, ti.i64)
+                hrem = ti.select(cr, hrem - th, hrem)
+                Xs = select_rows(cr, Xc, Xs)
+                if ti.static(frame):
+                    Qs = select_rows(cr, Qc, Qs)
+                X2, Q2, tr2, _h, _rq, _kk = step(Xs, Qs, Pe, hrem, C, aux)
+                put_rows(cr, X2, X1)
+                if ti.static(frame):
+                    put_rows(cr, Q2, Q1)
+                for lane in ti.static(range(W)):
+                    tr1[lane] = ti.select(cr[lane], acc[lane] + tr2[lane], tr1[lane])
+                k = ti.select(cr & (pieces < MAX_PIECES), first_crossing(Xs, X1, Pe), -1)
+                cr = ti.cast(k >= 0, ti.i32)
+
+    return dict(extend=extend, first_crossing=first_crossing, locate=locate, jump=jump, resolve_step=resolve_step)
