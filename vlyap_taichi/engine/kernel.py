@@ -275,6 +275,7 @@ def build_advance(model: Any, stepper: Any, W: int, frame: bool = True) -> Any:
                     XK = X
                     QK = Qm
                     trK = tr
+                    landed = ti.Vector.zero(ti.i32, W)  # the last sub-step ended on a switch
                     it = 0
                     while active.sum() > 0:
                         it += 1
@@ -324,7 +325,7 @@ def build_advance(model: Any, stepper: Any, W: int, frame: bool = True) -> Any:
                         ldet = ti.Vector.zero(ti.f64, W)
                         nrm_pre = ti.Matrix.one(ti.f64, n, W)
                         if ti.static(switched):
-                            ksw = first_crossing(X, X1, Pe)
+                            ksw = first_crossing(X, X1, Pe, commit & landed)
                             jumped = commit & (ksw >= 0)
                             if jumped.sum() > 0:
                                 Xc, Qc, trc, thc = locate(X, Qm, Pe, h, ksw, jumped, X1, Q1, dtr, C, aux)
@@ -363,6 +364,7 @@ def build_advance(model: Any, stepper: Any, W: int, frame: bool = True) -> Any:
                             zc = select_rows(adv, ti.max(zc, zq), zc)
                             multiply_norms(lgs, prod, nrm, adv, it % LOG_EVERY == 0)
                         hprev = ti.select(adv, h, hprev)
+                        landed = ti.select(adv, jumped, landed)
                         X = select_rows(adv, X1, X)
                         if ti.static(frame):
                             Qm = select_rows(adv, Q1, Qm)

@@ -27,6 +27,9 @@ from .lanes import gather_cols, select_rows
 #: a crossing is located to |g| <= SWITCH_TOL * |change of g over the step| (or the bracket to
 #: 1e-15 of the step): the crossing time to ~1e-12 of the step, far below RK4's own error
 SWITCH_TOL = 1e-12
+#: a step that starts within ON_SURFACE * (g's change over the step) of the surface it just landed
+#: on (a landed state lies within SWITCH_TOL) and leaves the new side again is a sliding contact
+ON_SURFACE = 1e-9
 #: pieces a fixed step is cut into at most (crossings per step + 1; a lane still crossing after
 #: them, e.g. sliding along a surface, takes the rest of its step without landing)
 MAX_PIECES = 4
@@ -75,9 +78,13 @@ def make_switching(model: Any, step: Any, W: int, frame: bool) -> dict[str, Any]
         )
 
     @ti.func
-    def first_crossing(Xa: ti.template(), Xb: ti.template(), Pe: ti.template()):
+    def first_crossing(Xa: ti.template(), Xb: ti.template(), Pe: ti.template(), landed: ti.template()):
         """Per lane, the switch whose frozen side the step Xa -> Xb left first (by the linear
-        estimate of the crossing time), -1 where it left none."""
+        estimate of the crossing time), -1 where it left none. A lane that ``landed`` on a
+        crossing at Xa, started on the surface (within ON_SURFACE) or beyond it and left the new
+        side again (its field turns it back: a sliding contact, with no transversal crossing to
+        land on) takes the side it ended on, in place, without a crossing: so a lane never
+        chatters at zero progress."""
         Ga, _DGa, _a = switches(Xa, Pe)
         Gb, _DGb, _b = switches(Xb, Pe)
         k = ti.Vector([-1 for _ in ti.static(range(W))], ti.i32)
@@ -87,9 +94,12 @@ def make_switching(model: Any, step: Any, W: int, frame: bool) -> dict[str, Any]
             ga, gb = m * Ga[j, :], m * Gb[j, :]  # > 0 on the frozen side
             left = (m != 0.0) & (gb < 0.0)
             est = ti.max(ga, 0.0) / (ti.max(ga, 0.0) - gb)
-            take = left & (est < best)
+            back = landed & left & (ga <= ON_SURFACE * (ga - gb))
+            take = left & (back == 0) & (est < best)
             k = ti.select(take, j, k)
             best = ti.select(take, est, best)
+            for lane in ti.static(range(W)):
+                Pe[P + j, lane] = ti.select(back[lane], -Pe[P + j, lane], Pe[P + j, lane])
         return k
 
     @ti.func
@@ -182,7 +192,7 @@ def make_switching(model: Any, step: Any, W: int, frame: bool) -> dict[str, Any]
         """Fixed steps: where the step X -> X1 of length h left a frozen side, redo it in pieces in
         place (X1, Q1, trace integral tr1 incl. ln |det S|, sides Pe, crossings counted in nsw):
         to each crossing (at most MAX_PIECES - 1 per step), jump, and on to the step's end."""
-        k = first_crossing(X, X1, Pe)
+        k = first_crossing(X, X1, Pe, ti.Vector.zero(ti.i32, W))
         cr = ti.cast(k >= 0, ti.i32)  # i32: a comparison's u1 lanes would sum modulo 2
         if cr.sum() > 0:
             Xs, Qs = X, Q
@@ -205,7 +215,7 @@ def make_switching(model: Any, step: Any, W: int, frame: bool) -> dict[str, Any]
                     put_rows(cr, Q2, Q1)
                 for lane in ti.static(range(W)):
                     tr1[lane] = ti.select(cr[lane], acc[lane] + tr2[lane], tr1[lane])
-                k = ti.select(cr & (pieces < MAX_PIECES), first_crossing(Xs, X1, Pe), -1)
+                k = ti.select(cr & (pieces < MAX_PIECES), first_crossing(Xs, X1, Pe, cr), -1)
                 cr = ti.cast(k >= 0, ti.i32)
 
     return dict(extend=extend, first_crossing=first_crossing, locate=locate, jump=jump, resolve_step=resolve_step)
