@@ -24,8 +24,8 @@ import taichi as ti
 from ..elementary import log
 from .lanes import gather_cols, select_rows
 
-#: a crossing is located to |g| <= SWITCH_TOL * |change of g over the step| (or the bracket to
-#: 1e-15 of the step): the crossing time to ~1e-12 of the step, far below RK4's own error
+#: a crossing is located to |g| <= SWITCH_TOL * |change of g over the step| past it (or the
+#: bracket to 1e-15 of the step): the crossing time to ~1e-12 of the step, far below RK4's error
 SWITCH_TOL = 1e-12
 #: a step that starts within ON_SURFACE * (g's change over the step) of the surface it just landed
 #: on (a landed state lies within SWITCH_TOL) and leaves the new side again is a sliding contact
@@ -106,19 +106,22 @@ def make_switching(model: Any, step: Any, W: int, frame: bool) -> dict[str, Any]
     def locate(X0: ti.template(), Q0: ti.template(), Pe: ti.template(), h: ti.template(), k: ti.template(),
                cr: ti.template(), X1: ti.template(), Q1: ti.template(), tr1: ti.template(), C: ti.template(),
                aux: ti.template()):  # fmt: skip
-        """The step from X0 (frozen sides Pe) cut at its crossing of switch k in the lanes ``cr``:
-        (state, frame, trace integral, length [s]) of the partial step, by Illinois regula falsi on
-        the step length in [0, h] (X1, Q1, tr1: the whole step); other lanes get the whole step."""
+        """The step from X0 (frozen sides Pe) cut just past its crossing of switch k in the lanes
+        ``cr``: (state, frame, trace integral, length [s]) of the partial step, by Illinois regula
+        falsi on the step length in [0, h] (X1, Q1, tr1: the whole step); other lanes get the whole
+        step. The bracket end past the crossing is returned (|g| <= SWITCH_TOL times g's change over
+        the step, never g = 0 itself, where eq. 7 with v_eps = 0 divides by vx = 0)."""
         G0, _D0, _a0 = switches(X0, Pe)
         G1, _D1, _a1 = switches(X1, Pe)
         m = row_of(ti.Matrix.rows([Pe[P + j, :] for j in ti.static(range(ns))]), k)
         fa = ti.max(m * row_of(G0, k), 0.0)  # the frozen side: g > 0
         fb = m * row_of(G1, k)
+        gb = fb  # g at the end past the crossing (fb is halved by Illinois)
         tol = SWITCH_TOL * (fa - fb)
         a = ti.Vector.zero(ti.f64, W)
         b = h
         last = ti.Vector.zero(ti.i32, W)  # which end moved last: -1 a, +1 b (Illinois halving)
-        Xc, Qc, trc, th = X1, Q1, tr1, h
+        Xc, Qc, trc = X1, Q1, tr1
         todo = ti.cast(cr, ti.i32)
         it = 0
         while todo.sum() > 0 and it < SWITCH_ITERS:
@@ -129,30 +132,28 @@ def make_switching(model: Any, step: Any, W: int, frame: bool) -> dict[str, Any]
             Xt, Qt, trt, ht, _rq, _kk = step(X0, Q0, Pe, t, C, aux)
             Gt, _Dt, _at = switches(Xt, Pe)
             ft = m * row_of(Gt, k)
-            Xc = select_rows(todo, Xt, Xc)
+            right = todo & (ft < 0.0)  # past the crossing: the new end b
+            left = todo & (ft >= 0.0)
+            Xc = select_rows(right, Xt, Xc)
             if ti.static(frame):
-                Qc = select_rows(todo, Qt, Qc)
-            trc = ti.select(todo, trt, trc)
-            th = ti.select(todo, ht, th)
-            done = todo & ((ti.abs(ft) <= tol) | (b - a <= 1e-15 * h))
-            go = todo & (done == 0)
-            right = go & (ft < 0.0)  # the crossing lies before t
-            left = go & (ft >= 0.0)
+                Qc = select_rows(right, Qt, Qc)
+            trc = ti.select(right, trt, trc)
+            gb = ti.select(right, ft, gb)
             fa = ti.select(left & (last == -1), 0.5 * fa, fa)
             fb = ti.select(right & (last == 1), 0.5 * fb, fb)
-            b = ti.select(right, t, b)
+            b = ti.select(right, ht, b)
             fb = ti.select(right, ft, fb)
-            a = ti.select(left, t, a)
+            a = ti.select(left, ht, a)
             fa = ti.select(left, ft, fa)
             last = ti.select(right, -1, ti.select(left, 1, last))
-            todo = go
-        return Xc, Qc, trc, th
+            todo = todo & (gb < -tol) & (b - a > 1e-15 * h)
+        return Xc, Qc, trc, b
 
     @ti.func
     def jump(Xc: ti.template(), Q: ti.template(), Pe: ti.template(), k: ti.template(), cr: ti.template()):
         """At the crossing Xc of switch k in the lanes ``cr``: flip the frozen side (Pe, in place),
         map the frame Q by the saltation matrix (in place) and return ln |det S| = ln |n^T f+ /
-        n^T f-| (0 elsewhere, or where n^T f- = 0: a grazing contact, left unmapped)."""
+        n^T f-| (0 elsewhere, or where n^T f- or n^T f+ is 0: a grazing contact, left unmapped)."""
         Fm = ti.Matrix.zero(ti.f64, n, W)
         Fp = ti.Matrix.zero(ti.f64, n, W)
         for side in range(2):  # f- then f+, one inlined copy of the model
@@ -171,7 +172,7 @@ def make_switching(model: Any, step: Any, W: int, frame: bool) -> dict[str, Any]
         for a in ti.static(range(n)):
             nfm += nv[a] * Fm[a, :]
             nfp += nv[a] * Fp[a, :]
-        map_ = cr & (nfm != 0.0)
+        map_ = cr & (nfm != 0.0) & (nfp != 0.0)
         inv = ti.select(map_, 1.0 / ti.select(map_, nfm, 1.0), 0.0)
         if ti.static(frame):
             for b in ti.static(range(n)):
