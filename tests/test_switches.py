@@ -11,8 +11,12 @@ import math
 import numpy as np
 import pytest
 import taichi as ti
+from vlyap_taichi.cli.main import main
 
+from vlyap_taichi import load
+from vlyap_taichi import sweep as sw
 from vlyap_taichi.api import get_model, model_params
+from vlyap_taichi.grid import Grid
 from vlyap_taichi.lyapunov import LyapunovRun
 from vlyap_taichi.models import Model
 from vlyap_taichi.models.evaluate import evaluate
@@ -204,3 +208,24 @@ def test_saltation_is_the_identity_at_kinks_and_not_at_switches():
     grad = np.array([p[I["sin_d"]], p[I["lf"]] * p[I["sin_d"]], p[I["cos_d"]]])
     S = saltation_matrix(m3, np.array([vy, w, vx]), p, grad / np.linalg.norm(grad), 1e-9)
     assert np.abs(S - np.eye(3)).max() > 0.1
+
+
+# --- the setting: CLI, meta, sweep fingerprint ------------------------------------------------
+
+
+def test_no_saltation_is_recorded_and_changes_the_sweep_fingerprint(tmp_path, capfd):
+    metas = {}
+    for flag in ("--saltation", "--no-saltation"):
+        out = tmp_path / f"r{flag}.npz"
+        args = ["run", "--dof", "2", "--road", "low", "--delta", "0.5", "--vx0", "5", "--vy-range", "-7:-5"]
+        assert main([*args, "--w-range", "-3:-2.8", "--nvy", "2", "--nw", "2", "--t-end", "0.2", flag,
+                     "--no-figure", "-q", "--out", str(out)]) == 0  # fmt: skip
+        r = load(out)
+        metas[flag] = r.meta
+        assert r.meta["switch_crossings"]["total"] == int(r["switch_crossings"].sum())
+    assert metas["--saltation"]["saltation"] and not metas["--no-saltation"]["saltation"]
+    assert metas["--no-saltation"]["settings"]["saltation"] is False
+    assert metas["--saltation"]["switch_crossings"]["total"] > 0 == metas["--no-saltation"]["switch_crossings"]["total"]
+    grid = Grid(nvy=2, nw=2)
+    fp = {s: sw.make_spec(dof=3, grid=grid, t_end=0.1, saltation=s).fingerprint() for s in (True, False)}
+    assert fp[True] != fp[False]
