@@ -103,6 +103,38 @@ def make_switching(model: Any, step: Any, W: int, frame: bool) -> dict[str, Any]
         return k
 
     @ti.func
+    def bracket(X0: ti.template(), X1: ti.template(), Pe: ti.template(), k: ti.template(), h: ti.template()):
+        """Regula falsi on a step X0 -> X1 of length h across switch k: the frozen side's sign m
+        and g m at both ends (> 0 on the frozen side), and the tolerance on g m past the crossing."""
+        G0, _D0, _a0 = switches(X0, Pe)
+        G1, _D1, _a1 = switches(X1, Pe)
+        m = row_of(ti.Matrix.rows([Pe[P + j, :] for j in ti.static(range(ns))]), k)
+        fa = ti.max(m * row_of(G0, k), 0.0)
+        fb = m * row_of(G1, k)
+        return m, fa, fb, SWITCH_TOL * (fa - fb)
+
+    @ti.func
+    def trial_length(a: ti.template(), b: ti.template(), fa: ti.template(), fb: ti.template()):
+        """The next Illinois trial step length [s] in the bracket (a, b) (bisection outside it)."""
+        t = (a * fb - b * fa) / (fb - fa)
+        return ti.select((t > a) & (t < b), t, 0.5 * (a + b))
+
+    @ti.func
+    def narrow(ft: ti.template(), ht: ti.template(), todo: ti.template(), a: ti.template(), b: ti.template(),
+               fa: ti.template(), fb: ti.template(), last: ti.template()):  # fmt: skip
+        """In place: the Illinois bracket after a trial of length ht with g m = ft (lanes ``todo``)."""
+        right = todo & (ft < 0.0)  # past the crossing: the new end b
+        left = todo & (ft >= 0.0)
+        for lane in ti.static(range(W)):
+            fa[lane] = ti.select(left[lane] & (last[lane] == -1), 0.5 * fa[lane], fa[lane])
+            fb[lane] = ti.select(right[lane] & (last[lane] == 1), 0.5 * fb[lane], fb[lane])
+            b[lane] = ti.select(right[lane], ht[lane], b[lane])
+            fb[lane] = ti.select(right[lane], ft[lane], fb[lane])
+            a[lane] = ti.select(left[lane], ht[lane], a[lane])
+            fa[lane] = ti.select(left[lane], ft[lane], fa[lane])
+            last[lane] = ti.select(right[lane], -1, ti.select(left[lane], 1, last[lane]))
+
+    @ti.func
     def locate(X0: ti.template(), Q0: ti.template(), Pe: ti.template(), h: ti.template(), k: ti.template(),
                cr: ti.template(), X1: ti.template(), Q1: ti.template(), tr1: ti.template(), C: ti.template(),
                aux: ti.template()):  # fmt: skip
@@ -111,41 +143,27 @@ def make_switching(model: Any, step: Any, W: int, frame: bool) -> dict[str, Any]
         falsi on the step length in [0, h] (X1, Q1, tr1: the whole step); other lanes get the whole
         step. The bracket end past the crossing is returned (|g| <= SWITCH_TOL times g's change over
         the step, never g = 0 itself, where eq. 7 with v_eps = 0 divides by vx = 0)."""
-        G0, _D0, _a0 = switches(X0, Pe)
-        G1, _D1, _a1 = switches(X1, Pe)
-        m = row_of(ti.Matrix.rows([Pe[P + j, :] for j in ti.static(range(ns))]), k)
-        fa = ti.max(m * row_of(G0, k), 0.0)  # the frozen side: g > 0
-        fb = m * row_of(G1, k)
-        gb = fb  # g at the end past the crossing (fb is halved by Illinois)
-        tol = SWITCH_TOL * (fa - fb)
+        m, fa, fb, tol = bracket(X0, X1, Pe, k, h)
+        gb = fb  # g m at the end past the crossing (fb is halved by Illinois)
         a = ti.Vector.zero(ti.f64, W)
-        b = h
+        b = h + ti.Vector.zero(ti.f64, W)
         last = ti.Vector.zero(ti.i32, W)  # which end moved last: -1 a, +1 b (Illinois halving)
         Xc, Qc, trc = X1, Q1, tr1
         todo = ti.cast(cr, ti.i32)
         it = 0
         while todo.sum() > 0 and it < SWITCH_ITERS:
             it += 1
-            t = (a * fb - b * fa) / (fb - fa)
-            t = ti.select((t > a) & (t < b), t, 0.5 * (a + b))
-            t = ti.select(todo, t, h)
+            t = ti.select(todo, trial_length(a, b, fa, fb), h)
             Xt, Qt, trt, ht, _rq, _kk = step(X0, Q0, Pe, t, C, aux)
             Gt, _Dt, _at = switches(Xt, Pe)
             ft = m * row_of(Gt, k)
-            right = todo & (ft < 0.0)  # past the crossing: the new end b
-            left = todo & (ft >= 0.0)
+            right = todo & (ft < 0.0)
             Xc = select_rows(right, Xt, Xc)
             if ti.static(frame):
                 Qc = select_rows(right, Qt, Qc)
             trc = ti.select(right, trt, trc)
             gb = ti.select(right, ft, gb)
-            fa = ti.select(left & (last == -1), 0.5 * fa, fa)
-            fb = ti.select(right & (last == 1), 0.5 * fb, fb)
-            b = ti.select(right, ht, b)
-            fb = ti.select(right, ft, fb)
-            a = ti.select(left, ht, a)
-            fa = ti.select(left, ft, fa)
-            last = ti.select(right, -1, ti.select(left, 1, last))
+            narrow(ft, ht, todo, a, b, fa, fb, last)
             todo = todo & (gb < -tol) & (b - a > 1e-15 * h)
         return Xc, Qc, trc, b
 
@@ -192,31 +210,75 @@ def make_switching(model: Any, step: Any, W: int, frame: bool) -> dict[str, Any]
                      aux: ti.template()):  # fmt: skip
         """Fixed steps: where the step X -> X1 of length h left a frozen side, redo it in pieces in
         place (X1, Q1, trace integral tr1 incl. ln |det S|, sides Pe, crossings counted in nsw):
-        to each crossing (at most MAX_PIECES - 1 per step), jump, and on to the step's end."""
-        k = first_crossing(X, X1, Pe, ti.Vector.zero(ti.i32, W))
-        cr = ti.cast(k >= 0, ti.i32)  # i32: a comparison's u1 lanes would sum modulo 2
-        if cr.sum() > 0:
-            Xs, Qs = X, Q
-            hrem = h + ti.Vector.zero(ti.f64, W)
-            acc = ti.Vector.zero(ti.f64, W)
-            pieces = 0
-            while cr.sum() > 0:
-                pieces += 1
-                Xc, Qc, trc, th = locate(Xs, Qs, Pe, hrem, k, cr, X1, Q1, tr1, C, aux)
-                ldet = jump(Xc, Qc, Pe, k, cr)
-                acc = ti.select(cr, acc + trc + ldet, acc)
-                nsw += ti.cast(cr, ti.i64)
-                hrem = ti.select(cr, hrem - th, hrem)
-                Xs = select_rows(cr, Xc, Xs)
+        to each crossing (at most MAX_PIECES - 1 per step), jump, and on to the step's end. One
+        loop, one step per iteration per lane -- a regula-falsi trial (lanes ``loc``) or the rest
+        of the step from the last crossing (lanes ``rem``) -- so the model is inlined once here."""
+        zero = ti.Vector.zero(ti.i32, W)
+        k = first_crossing(X, X1, Pe, zero)
+        loc = ti.cast(k >= 0, ti.i32)  # i32: a comparison's u1 lanes would sum modulo 2
+        if loc.sum() > 0:
+            Xs, Qs = X, Q  # the start of the lane's current piece
+            hs = h + ti.Vector.zero(ti.f64, W)  # time left in the step from Xs
+            acc = ti.Vector.zero(ti.f64, W)  # trace integral (with ln |det S|) up to Xs
+            rem = zero
+            pieces = loc
+            m, fa, fb, tol = bracket(X, X1, Pe, k, hs)
+            gb = fb
+            a = ti.Vector.zero(ti.f64, W)
+            b = hs
+            last = zero
+            Xc, Qc, trc = X1, Q1, tr1
+            it = 0
+            while (loc | rem).sum() > 0 and it < MAX_PIECES * (SWITCH_ITERS + 1):
+                it += 1
+                t = ti.select(loc, trial_length(a, b, fa, fb), hs)
+                Xt, Qt, trt, ht, _rq, _kk = step(Xs, Qs, Pe, t, C, aux)
+                # the rest of a step: taken, unless it crosses again
+                put_rows(rem, Xt, X1)
                 if ti.static(frame):
-                    Qs = select_rows(cr, Qc, Qs)
-                X2, Q2, tr2, _h, _rq, _kk = step(Xs, Qs, Pe, hrem, C, aux)
-                put_rows(cr, X2, X1)
-                if ti.static(frame):
-                    put_rows(cr, Q2, Q1)
+                    put_rows(rem, Qt, Q1)
                 for lane in ti.static(range(W)):
-                    tr1[lane] = ti.select(cr[lane], acc[lane] + tr2[lane], tr1[lane])
-                k = ti.select(cr & (pieces < MAX_PIECES), first_crossing(Xs, X1, Pe, cr), -1)
-                cr = ti.cast(k >= 0, ti.i32)
+                    tr1[lane] = ti.select(rem[lane], acc[lane] + trt[lane], tr1[lane])
+                kn = first_crossing(Xs, Xt, Pe, rem)
+                again = ti.cast(rem & (kn >= 0) & (pieces < MAX_PIECES), ti.i32)
+                # a regula-falsi trial
+                Gt, _Dt, _at = switches(Xt, Pe)
+                ft = m * row_of(Gt, k)
+                right = loc & (ft < 0.0)
+                Xc = select_rows(right, Xt, Xc)
+                if ti.static(frame):
+                    Qc = select_rows(right, Qt, Qc)
+                trc = ti.select(right, trt, trc)
+                gb = ti.select(right, ft, gb)
+                narrow(ft, ht, loc, a, b, fa, fb, last)
+                landed = ti.cast(loc & ((gb >= -tol) | (b - a <= 1e-15 * hs)), ti.i32)
+                if landed.sum() > 0:
+                    ldet = jump(Xc, Qc, Pe, k, landed)
+                    acc = ti.select(landed, acc + trc + ldet, acc)
+                    nsw += ti.cast(landed, ti.i64)
+                    hs = ti.select(landed, hs - b, hs)
+                    Xs = select_rows(landed, Xc, Xs)
+                    if ti.static(frame):
+                        Qs = select_rows(landed, Qc, Qs)
+                if again.sum() > 0:  # the rest crosses another switch: locate that one
+                    k = ti.select(again, kn, k)
+                    m2, fa2, fb2, tol2 = bracket(Xs, Xt, Pe, k, hs)
+                    m, fa, fb, tol = (
+                        ti.select(again, m2, m),
+                        ti.select(again, fa2, fa),
+                        ti.select(again, fb2, fb),
+                        ti.select(again, tol2, tol),
+                    )
+                    gb = ti.select(again, fb2, gb)
+                    a = ti.select(again, 0.0, a)
+                    b = ti.select(again, hs, b)
+                    last = ti.select(again, 0, last)
+                    Xc = select_rows(again, Xt, Xc)
+                    if ti.static(frame):
+                        Qc = select_rows(again, Qt, Qc)
+                    trc = ti.select(again, trt, trc)
+                    pieces += again
+                loc = (loc & (landed == 0)) | again
+                rem = landed
 
     return dict(extend=extend, first_crossing=first_crossing, locate=locate, jump=jump, resolve_step=resolve_step)
