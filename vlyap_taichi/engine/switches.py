@@ -120,12 +120,23 @@ def make_switching(model: Any, step: Any, W: int, frame: bool) -> dict[str, Any]
         return ti.select((t > a) & (t < b), t, 0.5 * (a + b))
 
     @ti.func
-    def narrow(ft: ti.template(), ht: ti.template(), todo: ti.template(), a: ti.template(), b: ti.template(),
-               fa: ti.template(), fb: ti.template(), last: ti.template()):  # fmt: skip
-        """In place: the Illinois bracket after a trial of length ht with g m = ft (lanes ``todo``)."""
+    def take_trial(Xt: ti.template(), Qt: ti.template(), trt: ti.template(), ht: ti.template(), Pe: ti.template(),
+                   m: ti.template(), k: ti.template(), todo: ti.template(), Xc: ti.template(), Qc: ti.template(),
+                   trc: ti.template(), gb: ti.template(), a: ti.template(), b: ti.template(), fa: ti.template(),
+                   fb: ti.template(), last: ti.template()):  # fmt: skip
+        """In place, for the lanes ``todo``: a regula-falsi trial of length ht ending at Xt (frame
+        Qt, trace integral trt) becomes the end past the crossing (Xc, Qc, trc, g m = gb) if it
+        lies past it, and the Illinois bracket (a, b; g m = fa, fb; last end moved) narrows."""
+        Gt, _Dt, _at = switches(Xt, Pe)
+        ft = m * row_of(Gt, k)
         right = todo & (ft < 0.0)  # past the crossing: the new end b
         left = todo & (ft >= 0.0)
+        put_rows(right, Xt, Xc)
+        if ti.static(frame):
+            put_rows(right, Qt, Qc)
         for lane in ti.static(range(W)):
+            trc[lane] = ti.select(right[lane], trt[lane], trc[lane])
+            gb[lane] = ti.select(right[lane], ft[lane], gb[lane])
             fa[lane] = ti.select(left[lane] & (last[lane] == -1), 0.5 * fa[lane], fa[lane])
             fb[lane] = ti.select(right[lane] & (last[lane] == 1), 0.5 * fb[lane], fb[lane])
             b[lane] = ti.select(right[lane], ht[lane], b[lane])
@@ -155,15 +166,7 @@ def make_switching(model: Any, step: Any, W: int, frame: bool) -> dict[str, Any]
             it += 1
             t = ti.select(todo, trial_length(a, b, fa, fb), h)
             Xt, Qt, trt, ht, _rq, _kk = step(X0, Q0, Pe, t, C, aux)
-            Gt, _Dt, _at = switches(Xt, Pe)
-            ft = m * row_of(Gt, k)
-            right = todo & (ft < 0.0)
-            Xc = select_rows(right, Xt, Xc)
-            if ti.static(frame):
-                Qc = select_rows(right, Qt, Qc)
-            trc = ti.select(right, trt, trc)
-            gb = ti.select(right, ft, gb)
-            narrow(ft, ht, todo, a, b, fa, fb, last)
+            take_trial(Xt, Qt, trt, ht, Pe, m, k, todo, Xc, Qc, trc, gb, a, b, fa, fb, last)
             todo = todo & (gb < -tol) & (b - a > 1e-15 * h)
         return Xc, Qc, trc, b
 
@@ -241,16 +244,7 @@ def make_switching(model: Any, step: Any, W: int, frame: bool) -> dict[str, Any]
                     tr1[lane] = ti.select(rem[lane], acc[lane] + trt[lane], tr1[lane])
                 kn = first_crossing(Xs, Xt, Pe, rem)
                 again = ti.cast(rem & (kn >= 0) & (pieces < MAX_PIECES), ti.i32)
-                # a regula-falsi trial
-                Gt, _Dt, _at = switches(Xt, Pe)
-                ft = m * row_of(Gt, k)
-                right = loc & (ft < 0.0)
-                Xc = select_rows(right, Xt, Xc)
-                if ti.static(frame):
-                    Qc = select_rows(right, Qt, Qc)
-                trc = ti.select(right, trt, trc)
-                gb = ti.select(right, ft, gb)
-                narrow(ft, ht, loc, a, b, fa, fb, last)
+                take_trial(Xt, Qt, trt, ht, Pe, m, k, loc, Xc, Qc, trc, gb, a, b, fa, fb, last)  # a regula-falsi trial
                 landed = ti.cast(loc & ((gb >= -tol) | (b - a <= 1e-15 * hs)), ti.i32)
                 if landed.sum() > 0:
                     ldet = jump(Xc, Qc, Pe, k, landed)
