@@ -2,6 +2,11 @@
 
     python benchmarks/switches.py converge --dof 3 --nvy 81 --nw 51 --delta 0.02 [--no-saltation]
     python benchmarks/switches.py effect --dof 3 --nvy 81 --nw 51 --deltas 0,0.01,0.02,0.05
+    PYTHONPATH=DIR python benchmarks/switches.py cost --dof 3 --method rk4 --delta 0.02
+
+``cost``: ``LyapunovRun`` on a 41 x 26 grid of the paper's range (low road, v_eps = 0.5 m/s),
+compiled first, 3000 steps of 0.01 s, twice; prints the smaller kernel time (run it for each
+version in turn, ``PYTHONPATH`` pointing at each; it uses only what 84c720d already had).
 
 ``converge``: ``api.converge`` (what ``vlyap converge`` runs: the default method against dt/4,
 zmax/4) on the low road at T = 100 s; prints the shares of points with lambda_1 within 1e-3 and
@@ -53,9 +58,27 @@ def effect_row(dof: int, grid: Grid, delta: float) -> dict[str, Any]:
     }  # fmt: skip
 
 
+def cost_row(dof: int, method: str, delta: float) -> dict[str, Any]:
+    """The smaller kernel time [s] of two runs of 3000 steps on a 41 x 26 grid."""
+    from vlyap_taichi.lyapunov import LyapunovRun
+
+    model = api.get_model(dof)
+    mp = api.model_params(road="low", delta=delta, v_eps=0.5)
+    vw = np.stack(np.meshgrid(np.linspace(-10, 10, 41), np.linspace(-1, 1, 26), indexing="ij"), -1).reshape(-1, 2)
+    x0 = model.complete(vw, 30.0, mp)
+    times = []
+    for _ in range(2):
+        run = LyapunovRun(model, x0, mp.vector(), dt=0.01, integrator=method)
+        run.compile()
+        run.advance(3000)
+        times.append(run.kernel_seconds)
+    return {"dof": dof, "method": method, "delta": delta, "kernel_s": min(times), "runs": times}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("what", choices=("converge", "effect"))
+    ap.add_argument("what", choices=("converge", "effect", "cost"))
+    ap.add_argument("--method", default="rk4-rho")
     ap.add_argument("--dof", type=int, default=3)
     ap.add_argument("--nvy", type=int, default=81)
     ap.add_argument("--nw", type=int, default=51)
@@ -66,6 +89,8 @@ def main() -> None:
     grid = Grid(nvy=a.nvy, nw=a.nw)
     if a.what == "converge":
         out: dict[str, Any] = converge_row(a.dof, grid, a.delta, not a.no_saltation)
+    elif a.what == "cost":
+        out = cost_row(a.dof, a.method, a.delta)
     else:
         rows = []
         for d in (float(x) for x in a.deltas.split(",")):
