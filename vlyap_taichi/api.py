@@ -261,7 +261,8 @@ def compute(
     now, :func:`vlyap_taichi.memory.plan_points`); a result too large for it is refused before any
     work. ``scheduler`` sends the launches to the Dask cluster at that address as tasks sized from
     its workers. The numbers do not depend on the launches. ``log`` receives a line saying how the
-    points were split, when they were. ``saltation`` False integrates straight across the jumps of f (the paper's convention).
+    points were split, when they were. ``saltation`` False integrates straight across the jumps of
+    f (the paper's convention).
     """
     model = get_model(int(dof))
     settings = run_settings(
