@@ -173,6 +173,8 @@ def test_delta_zero_bit_identical_to_no_saltation_also_beside_delta_nonzero_case
         r = LyapunovRun(model, xs, params, case, dt=0.01, integrator=method, saltation=salt)
         r.advance(300)
         out[key] = (r.snapshot().spectrum[:12], r.state()[:12], r.diagnostics()["switch_crossings"])
+        # the landing is compiled in only where a case's f jumps: the mixed launch alone has it
+        assert r.switch_landing == (key == "mixed")
     for key in ("on", "mixed"):
         assert np.array_equal(out[key][0], out["off"][0], equal_nan=True)
         assert np.array_equal(out[key][1], out["off"][1])

@@ -59,11 +59,12 @@ DIAG_I = ("vx_sign_changes", "rk4_steps", "kink_landings", "switch_crossings")
 _KERNELS: dict[tuple[Any, ...], Any] = {}
 
 
-def advance_kernel(model: Model, stepper: Stepper, W: int, frame: bool = True) -> Any:
-    """The compiled (cached) chunk kernel for a model, a stepper, W lanes and the frame on or off."""
-    key = (id(model), model.name, stepper.cache_key(), stepper.limits()[1] > 0, W, frame)
+def advance_kernel(model: Model, stepper: Stepper, W: int, frame: bool = True, switches: bool = True) -> Any:
+    """The compiled (cached) chunk kernel for a model, a stepper, W lanes, the frame on or off and
+    the switch landing compiled in or not."""
+    key = (id(model), model.name, stepper.cache_key(), stepper.limits()[1] > 0, W, frame, switches)
     if key not in _KERNELS:
-        _KERNELS[key] = K.build_advance(model, stepper, W, frame)
+        _KERNELS[key] = K.build_advance(model, stepper, W, frame, switches)
     return _KERNELS[key]
 
 
@@ -137,6 +138,8 @@ class LyapunovRun:
     #: land on the model's switches (jumps of f) and map the frame by the saltation matrix
     saltation: bool = True
     steps: int = field(default=0, init=False)
+    #: whether the kernel has the switch landing compiled in (saltation on and a case whose f jumps)
+    switch_landing: bool = field(default=False, init=False)
     kernel_seconds: float = field(default=0.0, init=False)
 
     def __post_init__(self) -> None:
@@ -161,7 +164,13 @@ class LyapunovRun:
         self.W = 1 if self.lanes is False else lanes_for(n)
         self._lanes = self.W > 1
         self._substeps = self.integrator.substeps
-        self._kernel = advance_kernel(self.model, self.integrator, self.W, self.tangent)
+        # the switch landing is compiled in only where it can act: saltation on and a case whose
+        # f jumps (the vehicle models at delta = 0 have none; their kernel is then the plain loop)
+        jumps = self.model.switches_jump
+        self.switch_landing = bool(
+            self.saltation and self.model.n_switches > 0 and (jumps is None or np.any(jumps(params)))
+        )
+        self._kernel = advance_kernel(self.model, self.integrator, self.W, self.tangent, self.switch_landing)
         self._order: np.ndarray | None = None  # sub-stepping lanes: points sorted by their last chunk's cost
 
         def nd(dtype: Any, shape: tuple[int, ...], init: np.ndarray | float) -> Any:

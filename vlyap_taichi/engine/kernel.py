@@ -136,9 +136,11 @@ def no_switches(Pm: ti.template(), X: ti.template(), iacc: ti.template(), pt: ti
     return Pm
 
 
-def build_advance(model: Any, stepper: Any, W: int, frame: bool = True) -> Any:
+def build_advance(model: Any, stepper: Any, W: int, frame: bool = True, switches: bool = True) -> Any:
     """The chunk kernel ``advance(x, Q, facc, iacc, status, params, case, idx, cfg_f, cfg_i)`` for a model
-    and a stepper, W points per thread; ``frame`` False advances states (and tr J) only."""
+    and a stepper, W points per thread; ``frame`` False advances states (and tr J) only; ``switches``
+    False leaves the switch landing out of the compiled loop (for launches none of whose cases has
+    a jump of f, or without saltation: the same numbers, without the landing code's cost)."""
     n = model.n
     nn = n * n
     P = model.n_params
@@ -156,7 +158,7 @@ def build_advance(model: Any, stepper: Any, W: int, frame: bool = True) -> Any:
 
     NC = len(stepper.constants(model))
     ns = model.n_switches
-    switched = ns > 0 and model.switch_lanes is not None
+    switched = switches and ns > 0 and model.switch_lanes is not None
     sw = make_switching(model, step, W, frame) if switched else {}
     extend, resolve_step = sw.get("extend", no_switches), sw.get("resolve_step")
     first_crossing, locate, jump = sw.get("first_crossing"), sw.get("locate"), sw.get("jump")

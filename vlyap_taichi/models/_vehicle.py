@@ -7,6 +7,8 @@ The :class:`~vlyap_taichi.models.base.Model` derives the one-point ``(x, p) -> (
 from it, so both paths run the same arithmetic.
 """
 
+from typing import Any
+
 import taichi as ti
 
 from ..params import PARAM_INDEX as I
@@ -79,6 +81,11 @@ def on_positive_side(g, p: ti.template(), k: ti.template()):
     return pos
 
 
+def jumps_where_steered(params: Any) -> Any:
+    """The cases (rows of a NumPy parameter array) whose f jumps across eq. (7)'s switches: delta != 0."""
+    return params[:, I["sin_d"]] != 0.0
+
+
 @ti.func
 def switches_planar(vy, w, vx, p: ti.template()):
     """g = [v_xf, vx] [m/s] of eq. (7)'s switches at the states (vy, w, vx) and the lanes where f
@@ -90,6 +97,7 @@ __all__ = [
     "S_FRONT",
     "S_SPEED",
     "front_speed",
+    "jumps_where_steered",
     "on_positive_side",
     "switches_planar",
     "N_PARAMS",

@@ -60,6 +60,9 @@ class Model:
     #: smooth field per step, land on each crossing and map the frame by the saltation matrix
     n_switches: int = 0
     switch_lanes: Callable[..., Any] | None = field(default=None, repr=False)
+    #: optional NumPy ``(params (cases, n_params)) -> bool (cases,)``: the cases whose f jumps across
+    #: a switch (None: assume every case may); a launch with none compiles no switch landing
+    switches_jump: Callable[..., Any] | None = field(default=None, repr=False)
     #: the sub-stepped method's zmax is multiplied by this for the model (3-DOF: 1.5, still inside
     #: RK4's monotone range |z| <= 1.596, fewer sub-steps for its resting cars; 5-DOF: 0.5, for its
     #: stiff wheel-spin modes; measured in README, "Choosing the method")

@@ -4,7 +4,7 @@ import taichi as ti
 
 from ..tyres import slip_angles
 from ._outcomes import check_vx_fixed, complete_planar, outcome_converged
-from ._vehicle import N_PARAMS, S_FRONT, I, front_speed, lateral_force, on_positive_side
+from ._vehicle import N_PARAMS, S_FRONT, I, front_speed, jumps_where_steered, lateral_force, on_positive_side
 from .base import Model
 
 
@@ -58,6 +58,7 @@ MODEL = Model(
     inertia=inertia_2dof,
     rhs_jac_lanes=rhs_2dof_lanes,
     n_switches=1,
+    switches_jump=jumps_where_steered,
     switch_lanes=switches_2dof_lanes,
     speed_index=-1,
     description="2-DOF single-track (lateral, yaw), constant vx",

@@ -4,7 +4,17 @@ import taichi as ti
 
 from ..tyres import slip_angles
 from ._outcomes import complete_with_speed, outcome_recovered
-from ._vehicle import N_PARAMS, S_FRONT, S_SPEED, I, front_speed, lateral_force, on_positive_side, switches_planar
+from ._vehicle import (
+    N_PARAMS,
+    S_FRONT,
+    S_SPEED,
+    I,
+    front_speed,
+    jumps_where_steered,
+    lateral_force,
+    on_positive_side,
+    switches_planar,
+)
 from .base import Model
 
 
@@ -61,6 +71,7 @@ MODEL = Model(
     inertia=inertia_3dof,
     rhs_jac_lanes=rhs_3dof_lanes,
     n_switches=2,
+    switches_jump=jumps_where_steered,
     switch_lanes=switches_3dof_lanes,
     speed_index=2,
     zmax_factor=1.5,  # h * rho <= 1.5: RK4 still positive and monotone; 1.10 instead of 1.17 sub-steps (low road)

@@ -11,6 +11,7 @@ from ._vehicle import (
     I,
     combined_axle_forces,
     front_speed,
+    jumps_where_steered,
     on_positive_side,
     switches_planar,
 )
@@ -107,6 +108,7 @@ MODEL = Model(
     rhs_jac_lanes=rhs_5dof_lanes,
     kink_branch_lanes=kink_branch_5dof_lanes,
     n_switches=2,
+    switches_jump=jumps_where_steered,
     switch_lanes=switches_5dof_lanes,
     speed_index=2,
     zmax_factor=0.5,
