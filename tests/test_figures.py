@@ -102,3 +102,21 @@ def test_snapshot_view_and_settings():
     assert s["vx0"] == 40 and s["t_end"] == 150 and s["snapshot_times"] == [60, 100] and s["grid"][2:] == [41, 31]
     s = study.run_settings("5dof-high-paper", quick=False)
     assert (s["method"], s["dt"], s["v_eps"], s["grid"][2:]) == ("rk4", 0.01, 0.0, [81, 51])
+
+
+def test_large_grids_are_drawn_as_an_image_over_the_same_cells(monkeypatch):
+    import matplotlib.pyplot as plt
+
+    from vlyap_taichi.plotting import common
+
+    x, y = np.linspace(-15, 15, 31), np.linspace(-1.5, 1.5, 11)
+    vals = np.ma.masked_invalid(np.outer(x, y))
+    fig, (a1, a2) = plt.subplots(1, 2)
+    mesh = common.draw_grid(a1, x, y, vals)
+    monkeypatch.setattr(common, "MESH_CELLS_MAX", 10)
+    image = common.draw_grid(a2, x, y, vals)
+    assert type(mesh).__name__ == "QuadMesh" and type(image).__name__ == "AxesImage"
+    (x0, y0), (x1, y1) = mesh.get_datalim(a1.transData).get_points()
+    assert np.allclose(image.get_extent(), [x0, x1, y0, y1])
+    assert np.array_equal(image.get_array(), vals.T)  # one pixel per cell, vy along the image's x
+    plt.close(fig)

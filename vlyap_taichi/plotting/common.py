@@ -100,11 +100,26 @@ def value_norm(values: np.ma.MaskedArray) -> Normalize:
     return norm
 
 
+#: grids of more cells than this are drawn as one image: a mesh of one polygon per cell would
+#: take minutes and gigabytes (a 7000 x 7000 grid), the image is resampled to the figure's pixels
+MESH_CELLS_MAX = 1_000_000
+
+
+def draw_grid(ax: Any, x: np.ndarray, y: np.ndarray, values: np.ndarray, **kw: Any) -> Any:
+    """Draw values (nx, ny) on the uniform grid x (nx,), y (ny,), one cell per value centred on
+    its point (a mesh up to :data:`MESH_CELLS_MAX` cells, an image beyond); returns the mappable."""
+    if values.size <= MESH_CELLS_MAX:
+        return ax.pcolormesh(x, y, values.T, shading="nearest", **kw)
+    hx, hy = 0.5 * (x[-1] - x[0]) / max(len(x) - 1, 1), 0.5 * (y[-1] - y[0]) / max(len(y) - 1, 1)
+    extent = (x[0] - hx, x[-1] + hx, y[0] - hy, y[-1] + hy)
+    return ax.imshow(values.T, origin="lower", extent=extent, aspect="auto", interpolation="nearest", **kw)
+
+
 def draw_failed_cells(ax: Any, x: np.ndarray, y: np.ndarray, failed: np.ndarray) -> None:
     """Paint the failed cells of a grid map in :data:`FAILED_COLOR` (nothing when none failed)."""
     if failed.sum():
         fmask = np.ma.masked_array(np.ones(failed.shape), mask=~failed)
-        ax.pcolormesh(x, y, fmask.T, cmap=ListedColormap([FAILED_COLOR]), shading="nearest", vmin=0, vmax=1)
+        draw_grid(ax, x, y, fmask, cmap=ListedColormap([FAILED_COLOR]), vmin=0, vmax=1)
 
 
 def label_vy_w(ax: Any) -> None:

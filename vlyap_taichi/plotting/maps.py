@@ -26,6 +26,7 @@ from .common import (
     check_cmap,
     check_threshold,
     draw_failed_cells,
+    draw_grid,
     label_vy_w,
     new_figure,
     run_title,
@@ -148,7 +149,7 @@ def map_figure(data: MapData | Result, *, cmap: str = DEFAULT_CMAP, **mask: floa
         vals = panel.values
         norm = value_norm(vals)
         if data.is_grid:
-            mesh = ax.pcolormesh(data.x, data.y, vals.T, cmap=cmap, norm=norm, shading="nearest")
+            mesh = draw_grid(ax, data.x, data.y, vals, cmap=cmap, norm=norm)
             draw_failed_cells(ax, data.x, data.y, data.failed)
             ax.set_xlim(data.x[0] - 0.5 * (data.x[1] - data.x[0]), data.x[-1] + 0.5 * (data.x[-1] - data.x[-2]))
             ax.set_ylim(data.y[0] - 0.5 * (data.y[1] - data.y[0]), data.y[-1] + 0.5 * (data.y[-1] - data.y[-2]))
@@ -230,7 +231,7 @@ def maps_figure(
         data, panel = panel_data(item)
         ax.set_facecolor(HIDDEN_COLOR)
         norm = value_norm(panel.values)
-        mesh = ax.pcolormesh(data.x, data.y, panel.values.T, cmap=cmap, norm=norm, shading="nearest")
+        mesh = draw_grid(ax, data.x, data.y, panel.values, cmap=cmap, norm=norm)
         draw_failed_cells(ax, data.x, data.y, data.failed)
         handles: list[Any] = [Patch(facecolor=FAILED_COLOR, edgecolor="k", label=f"failed: {data.n_failed}")]
         st = stable_mask(item.result)
