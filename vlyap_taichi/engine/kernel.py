@@ -366,7 +366,8 @@ def build_advance(model: Any, stepper: Any, W: int, frame: bool = True, switches
                             zc = select_rows(adv, ti.max(zc, zq), zc)
                             multiply_norms(lgs, prod, nrm, adv, it % LOG_EVERY == 0)
                         hprev = ti.select(adv, h, hprev)
-                        landed = ti.select(adv, jumped, landed)
+                        if ti.static(switched):
+                            landed = ti.select(adv, jumped, landed)
                         X = select_rows(adv, X1, X)
                         if ti.static(frame):
                             Qm = select_rows(adv, Q1, Qm)
