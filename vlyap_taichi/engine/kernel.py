@@ -39,7 +39,7 @@ import taichi as ti
 
 from ..elementary import log
 from .lanes import gather_col, gather_cols, gather_frame, gather_params, gram_schmidt, select_rows
-from .switches import make_switching
+from .switches import SWITCH_ITERS, make_switching
 
 #: Gram-Schmidt norms are multiplied and their ln taken once per LOG_EVERY renormalisations
 LOG_EVERY = 8
@@ -161,7 +161,8 @@ def build_advance(model: Any, stepper: Any, W: int, frame: bool = True, switches
     switched = switches and ns > 0 and model.switch_lanes is not None
     sw = make_switching(model, step, W, frame) if switched else {}
     extend, resolve_step = sw.get("extend", no_switches), sw.get("resolve_step")
-    first_crossing, locate, jump = sw.get("first_crossing"), sw.get("locate"), sw.get("jump")
+    first_crossing, jump = sw.get("first_crossing"), sw.get("jump")
+    bracket, take_trial, trial_length = sw.get("bracket"), sw.get("take_trial"), sw.get("trial_length")
     B_ACC, B_GS, B_ZC, B_PEND = (block(n, k) for k in (F_ACC, F_GS, F_ZCOL, F_PEND))
     TRc, VMc, HMc, HPc, HXc = (single(n, k) for k in (F_TRACE, F_VMIN, F_HMIN, F_HPREV, F_HCROSS))
 
@@ -278,6 +279,26 @@ def build_advance(model: Any, stepper: Any, W: int, frame: bool = True, switches
                     QK = Qm
                     trK = tr
                     landed = ti.Vector.zero(ti.i32, W)  # the last sub-step ended on a switch
+                    # switch landing, per lane: a sub-step that leaves a frozen side is not taken;
+                    # the lane goes into regula falsi (rf) on its length, one trial per iteration
+                    # of this loop (the one step call, so the model is inlined once), with the
+                    # bracket below, and takes the end past the crossing when it has converged
+                    rf = ti.Vector.zero(ti.i32, W)
+                    ksw = ti.Vector.zero(ti.i32, W)  # the switch being located
+                    rfit = ti.Vector.zero(ti.i32, W)  # trials taken
+                    sm = ti.Vector.zero(ti.f64, W)  # frozen side's sign
+                    sfa = ti.Vector.zero(ti.f64, W)  # g m at the bracket's ends (Illinois-halved)
+                    sfb = ti.Vector.zero(ti.f64, W)
+                    sgb = ti.Vector.zero(ti.f64, W)  # g m at the end past the crossing
+                    stol = ti.Vector.zero(ti.f64, W)
+                    sa = ti.Vector.zero(ti.f64, W)  # the bracket on the sub-step length
+                    sb = ti.Vector.zero(ti.f64, W)
+                    sh = ti.Vector.zero(ti.f64, W)  # the whole sub-step's length
+                    slast = ti.Vector.zero(ti.i32, W)
+                    Xc = X  # the end past the crossing: state, frame, trace integral, rq of the whole sub-step
+                    Qc = Qm
+                    trc = tr
+                    rqc = lg
                     it = 0
                     while active.sum() > 0:
                         it += 1
@@ -285,10 +306,17 @@ def build_advance(model: Any, stepper: Any, W: int, frame: bool = True, switches
                         if ti.static(kinks):
                             h_arg = ti.select(hcross > 0.0, ti.min(t_rem, hcross), t_rem)
                             h_arg = ti.select(trial > 0, 0.5 * (lo + hi), h_arg)
+                        if ti.static(switched):
+                            if rf.sum() > 0:
+                                h_arg = ti.select(rf, trial_length(sa, sb, sfa, sfb), h_arg)
                         X1, Q1, dtr, h, rq, kinked = step(X, Qm, Pe, h_arg, C, aux)
                         commit = active
+                        kact = active
+                        if ti.static(switched):
+                            kact = active & (rf == 0)
+                            commit = kact
                         if ti.static(kinks):
-                            first = trial == 0
+                            first = (trial == 0) & (rf == 0)
                             start = first & (kinked != 0) & (hcross <= 0.0) & (nbis > 0)
                             # trial 0 of a lane: keep its result (used where no shorter trial stays)
                             X0 = select_rows(first, X1, X0)
@@ -300,7 +328,7 @@ def build_advance(model: Any, stepper: Any, W: int, frame: bool = True, switches
                             hi = ti.select(first, h, hi)
                             lo = ti.select(first, 0.0, lo)
                             # bisection trials: the longest that stays, the shortest that crosses
-                            bis = (first == 0) & active
+                            bis = (trial > 0) & kact
                             stays = bis & (kinked == 0)
                             lo = ti.select(stays, h, lo)
                             XK = select_rows(stays, X1, XK)
@@ -309,8 +337,8 @@ def build_advance(model: Any, stepper: Any, W: int, frame: bool = True, switches
                             trK = ti.select(stays, dtr, trK)
                             hi = ti.select(bis & (kinked != 0), h_arg, hi)
                             last = bis & (trial >= nbis)
-                            commit = active & ((first & (start == 0)) | last)
-                            trial = ti.select(active & start, 1, ti.select(bis & (last == 0), trial + 1, trial))
+                            commit = kact & ((first & (start == 0)) | last)
+                            trial = ti.select(kact & start, 1, ti.select(bis & (last == 0), trial + 1, trial))
                             # what the committed lanes take: trial 0, or the landing trial lo > 0
                             land = last & (lo > 0.0)
                             use0 = last & (lo <= 0.0)
@@ -327,13 +355,37 @@ def build_advance(model: Any, stepper: Any, W: int, frame: bool = True, switches
                         ldet = ti.Vector.zero(ti.f64, W)
                         nrm_pre = ti.Matrix.one(ti.f64, n, W)
                         if ti.static(switched):
-                            ksw = first_crossing(X, X1, Pe, commit & landed)
-                            jumped = commit & (ksw >= 0)
-                            if jumped.sum() > 0:
-                                Xc, Qc, trc, thc = locate(X, Qm, Pe, h, ksw, jumped, X1, Q1, dtr, C, aux)
+                            kn = first_crossing(X, X1, Pe, commit & landed)
+                            new = commit & (kn >= 0)
+                            # a regula-falsi trial in the lanes rf; converged ones take the end past it
+                            if rf.sum() > 0:
+                                take_trial(X1, Q1, dtr, h, Pe, sm, ksw, rf, Xc, Qc, trc, sgb, sa, sb, sfa, sfb, slast)
+                                rfit += rf
+                                conv = (sgb >= -stol) | (sb - sa <= 1e-15 * sh) | (rfit >= SWITCH_ITERS)
+                                jumped = ti.cast(rf & conv, ti.i32)
+                            if new.sum() > 0:  # sub-steps that left a frozen side: regula falsi from here
+                                m2, fa2, fb2, tol2 = bracket(X, X1, Pe, kn, h)
+                                ksw = ti.select(new, kn, ksw)
+                                sm = ti.select(new, m2, sm)
+                                sfa = ti.select(new, fa2, sfa)
+                                sfb = ti.select(new, fb2, sfb)
+                                sgb = ti.select(new, fb2, sgb)
+                                stol = ti.select(new, tol2, stol)
+                                sa = ti.select(new, 0.0, sa)
+                                sb = ti.select(new, h, sb)
+                                sh = ti.select(new, h, sh)
+                                slast = ti.select(new, 0, slast)
+                                rfit = ti.select(new, 0, rfit)
+                                Xc = select_rows(new, X1, Xc)
+                                if ti.static(frame):
+                                    Qc = select_rows(new, Q1, Qc)
+                                trc = ti.select(new, dtr, trc)
+                                rqc = select_rows(new, rq, rqc)
+                            if jumped.sum() > 0:  # landed: map the frame across the switch
                                 X1 = select_rows(jumped, Xc, X1)
                                 dtr = ti.select(jumped, trc, dtr)
-                                h = ti.select(jumped, thc, h)
+                                h = ti.select(jumped, sb, h)
+                                rq = select_rows(jumped, rqc, rq)
                                 if ti.static(frame):
                                     Q1 = select_rows(jumped, Qc, Q1)
                                     _Qp, nrm_p = gram_schmidt(Q1)
@@ -341,6 +393,8 @@ def build_advance(model: Any, stepper: Any, W: int, frame: bool = True, switches
                                 ldet = jump(X1, Q1, Pe, ksw, jumped)
                                 dtr += ldet
                                 nsw += ti.cast(jumped, ti.i64)
+                            commit = (commit & (new == 0)) | jumped
+                            rf = (rf & (jumped == 0)) | new
                         ok = commit
                         clear_nonfinite_states(ok, X1, big)
                         nrm = ti.Matrix.one(ti.f64, n, W)
@@ -362,7 +416,8 @@ def build_advance(model: Any, stepper: Any, W: int, frame: bool = True, switches
                             zq = ti.abs(rq) * ti.Matrix.rows([h for _ in ti.static(range(n))])  # |rq_j| h
                             lg = select_rows(adv, lg + ti.Matrix.rows([wq for _ in ti.static(range(n))]) * rq, lg)
                             if ti.static(switched):  # the saltation's own QR factor, ln diag R(S Q)
-                                lg = select_rows(adv & jumped, lg + log(nrm) - log(nrm_pre), lg)
+                                if jumped.sum() > 0:
+                                    lg = select_rows(adv & jumped, lg + log(nrm) - log(nrm_pre), lg)
                             zc = select_rows(adv, ti.max(zc, zq), zc)
                             multiply_norms(lgs, prod, nrm, adv, it % LOG_EVERY == 0)
                         hprev = ti.select(adv, h, hprev)

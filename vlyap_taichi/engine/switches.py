@@ -39,7 +39,9 @@ SWITCH_ITERS = 60
 
 def make_switching(model: Any, step: Any, W: int, frame: bool) -> dict[str, Any]:
     """The lane ``ti.func``s of the switch machinery for ``model`` and the stepper's ``step``:
-    ``extend``, ``first_crossing``, ``locate``, ``jump`` (see each)."""
+    ``extend``, ``first_crossing``, ``jump`` and ``resolve_step`` (fixed steps), and the regula
+    falsi's ``bracket``, ``trial_length``, ``take_trial``, which the sub-step driver runs as
+    iterations of its own loop (see each)."""
     n = model.n
     ns = model.n_switches
     P = model.n_params
@@ -146,31 +148,6 @@ def make_switching(model: Any, step: Any, W: int, frame: bool) -> dict[str, Any]
             last[lane] = ti.select(right[lane], -1, ti.select(left[lane], 1, last[lane]))
 
     @ti.func
-    def locate(X0: ti.template(), Q0: ti.template(), Pe: ti.template(), h: ti.template(), k: ti.template(),
-               cr: ti.template(), X1: ti.template(), Q1: ti.template(), tr1: ti.template(), C: ti.template(),
-               aux: ti.template()):  # fmt: skip
-        """The step from X0 (frozen sides Pe) cut just past its crossing of switch k in the lanes
-        ``cr``: (state, frame, trace integral, length [s]) of the partial step, by Illinois regula
-        falsi on the step length in [0, h] (X1, Q1, tr1: the whole step); other lanes get the whole
-        step. The bracket end past the crossing is returned (|g| <= SWITCH_TOL times g's change over
-        the step, never g = 0 itself, where eq. 7 with v_eps = 0 divides by vx = 0)."""
-        m, fa, fb, tol = bracket(X0, X1, Pe, k, h)
-        gb = fb  # g m at the end past the crossing (fb is halved by Illinois)
-        a = ti.Vector.zero(ti.f64, W)
-        b = h + ti.Vector.zero(ti.f64, W)
-        last = ti.Vector.zero(ti.i32, W)  # which end moved last: -1 a, +1 b (Illinois halving)
-        Xc, Qc, trc = X1, Q1, tr1
-        todo = ti.cast(cr, ti.i32)
-        it = 0
-        while todo.sum() > 0 and it < SWITCH_ITERS:
-            it += 1
-            t = ti.select(todo, trial_length(a, b, fa, fb), h)
-            Xt, Qt, trt, ht, _rq, _kk = step(X0, Q0, Pe, t, C, aux)
-            take_trial(Xt, Qt, trt, ht, Pe, m, k, todo, Xc, Qc, trc, gb, a, b, fa, fb, last)
-            todo = todo & (gb < -tol) & (b - a > 1e-15 * h)
-        return Xc, Qc, trc, b
-
-    @ti.func
     def jump(Xc: ti.template(), Q: ti.template(), Pe: ti.template(), k: ti.template(), cr: ti.template()):
         """At the crossing Xc of switch k in the lanes ``cr``: flip the frozen side (Pe, in place),
         map the frame Q by the saltation matrix (in place) and return ln |det S| = ln |n^T f+ /
@@ -275,4 +252,12 @@ def make_switching(model: Any, step: Any, W: int, frame: bool) -> dict[str, Any]
                 loc = (loc & (landed == 0)) | again
                 rem = landed
 
-    return dict(extend=extend, first_crossing=first_crossing, locate=locate, jump=jump, resolve_step=resolve_step)
+    return dict(
+        extend=extend,
+        first_crossing=first_crossing,
+        bracket=bracket,
+        trial_length=trial_length,
+        take_trial=take_trial,
+        jump=jump,
+        resolve_step=resolve_step,
+    )
