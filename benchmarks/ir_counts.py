@@ -1,6 +1,6 @@
 """Instruction counts of the compiled fixed-step kernels, per point-step, from Taichi's assembly.
 
-    python benchmarks/ir_counts.py [--dofs 2,3,5] [--method rk4] [--keep DIR] [--init "{'fast_math': False}"]
+    python benchmarks/ir_counts.py [--dofs 2,3,5] [--method rk4] [--keep DIR] [--init "{'fast_math': False}"] [--mca]
 
 Each model's kernel is compiled in a child process with ``print_kernel_asm`` (Taichi 1.7.4 writes
 ``taichi_kernel_cpu_llvm_ir_optimized_asm_NNNN.s`` and, with ``print_kernel_llvm_ir_optimized``,
@@ -17,6 +17,11 @@ shuffles/extracts/inserts/broadcasts, moves (stack spills and reloads counted se
 mask (k-register) operations, divisions and square roots. Static counts of straight-line
 code are what the hot loop executes per iteration (the loops have no inner branches but the
 renormalisation and the log flush).
+
+``--mca`` adds llvm-mca's simulation of the stage loop (``llvm-mca -mcpu=sapphirerapids``, where
+installed): cycles per iteration against the block's reciprocal throughput. Where the first is
+far above the second the stage is latency-bound; it ranked the variants of benchmarks/README.md
+as their timings did.
 """
 
 from __future__ import annotations
@@ -27,6 +32,7 @@ import collections
 import json
 import os
 import re
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -106,7 +112,7 @@ def loops_of(asm: str) -> tuple[list[str], list[tuple[int, int]]]:
     return lines, loops
 
 
-def per_point_step(asm: str, W: int) -> dict:
+def per_point_step(asm: str, W: int, with_mca: bool = False) -> dict:
     lines, loops = loops_of(asm)
     span = lambda r: r[1] - r[0]  # noqa: E731
     stage = min(
@@ -124,10 +130,26 @@ def per_point_step(asm: str, W: int) -> dict:
     keys = sorted(set(cs) | set(ct))
     return {
         "W": W,
+        "stage_mca": mca(lines, stage) if with_mca else {},
         "stage_loop": dict(cs),
         "step_loop": dict(ct),
         "per_point_step": {k: round((4 * cs[k] + ct[k] - cs[k]) / W, 1) for k in keys},
     }
+
+
+def mca(lines: list[str], loop: tuple[int, int]) -> dict:
+    """llvm-mca's cycles per iteration and block reciprocal throughput of a loop's instructions."""
+    exe = shutil.which("llvm-mca")
+    if exe is None:
+        return {}
+    body = [x for x in lines[loop[0] : loop[1] + 1] if x.startswith("\t") and not x.strip().startswith((".", "#", "j"))]
+    with tempfile.NamedTemporaryFile("w", suffix=".s") as f:
+        f.write("\n".join(body) + "\n")
+        f.flush()
+        cmd = [exe, "-mcpu=sapphirerapids", "-iterations=20", f.name]
+        out = subprocess.run(cmd, capture_output=True, text=True).stdout
+    cyc, rt = re.search(r"Total Cycles:\s+(\d+)", out), re.search(r"Block RThroughput:\s+([\d.]+)", out)
+    return {"mca_cycles": int(cyc.group(1)) / 20, "mca_rthroughput": float(rt.group(1))} if cyc and rt else {}
 
 
 def dump(dof: int, method: str, keep: Path | None, options: dict) -> str:
@@ -147,6 +169,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--keep", default=None, help="keep the assembly files in this directory (one per DOF)")
     ap.add_argument("--json", default=None)
     ap.add_argument("--init", default="{}", help="ti.init options over vlyap's, e.g. \"{'fast_math': False}\"")
+    ap.add_argument("--mca", action="store_true", help="llvm-mca cycles per stage-loop iteration (if installed)")
     a = ap.parse_args(argv)
     sys.path.insert(0, str(ROOT))
     from vlyap_taichi.engine.lanes import lanes_for
@@ -171,10 +194,14 @@ def main(argv: list[str] | None = None) -> int:
     for dof in (int(v) for v in a.dofs.split(",")):
         keep = Path(a.keep) / f"dof{dof}" if a.keep else None
         n = {2: 2, 3: 3, 5: 5}[dof]
-        r = per_point_step(dump(dof, a.method, keep, ast.literal_eval(a.init)), lanes_for(n))
+        r = per_point_step(dump(dof, a.method, keep, ast.literal_eval(a.init)), lanes_for(n), a.mca)
         out[dof] = r
         p = r["per_point_step"]
         print(f"| {dof} | {r['W']} | " + " | ".join(f"{p.get(k, 0):g}" for k in cols) + " |", flush=True)
+        if r["stage_mca"]:
+            m = r["stage_mca"]
+            print(f"  (stage loop, llvm-mca: {m['mca_cycles']:g} cycles per iteration, ", end="")
+            print(f"reciprocal throughput {m['mca_rthroughput']:g})")
     if a.json:
         Path(a.json).write_text(json.dumps(out, indent=1, sort_keys=True))
     return 0
