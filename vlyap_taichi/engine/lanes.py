@@ -28,6 +28,19 @@ def lane_sum(terms: ti.template()):
 
 
 @ti.func
+def stack(parts: ti.template()):
+    """The lane vectors ``parts`` (k of (W,)) side by side as one (k W,): an elementwise function of
+    it gives each part's bits, with the k parts' serial chains overlapping in one instruction window."""
+    return ti.Vector([parts[k][i] for k in ti.static(range(len(parts))) for i in ti.static(range(parts[k].n))])
+
+
+@ti.func
+def part(v: ti.template(), k: ti.template(), W: ti.template()):
+    """Lanes k W .. (k + 1) W - 1 of a stacked lane vector v: the k-th part given to :func:`stack`."""
+    return ti.Vector([v[k * W + i] for i in ti.static(range(W))])
+
+
+@ti.func
 def axpy_rows(Y: ti.template(), c: ti.template(), F: ti.template()):
     """Y + c F row by row, c a scalar or one value per lane."""
     return ti.Matrix.rows([Y[r, :] + c * F[r, :] for r in ti.static(range(Y.n))])

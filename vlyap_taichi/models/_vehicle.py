@@ -11,6 +11,7 @@ from typing import Any
 
 import taichi as ti
 
+from ..engine.lanes import part, stack
 from ..params import PARAM_INDEX as I
 from ..params import PARAM_NAMES
 from ..tyres import combined_weight, magic_formula, rows_scaled, slip_ratio
@@ -56,6 +57,24 @@ def combined_axle_forces(alpha, dalpha, kappa, dkappa, p: ti.template(), front: 
     dFl = rows_scaled(dFl0 * Gx + Fl0 * dGx_dk, dkappa) + rows_scaled(Fl0 * dGx_da, dalpha)
     dFs = rows_scaled(dFs0 * Gy + Fs0 * dGy_da, dalpha) + rows_scaled(Fs0 * dGy_dk, dkappa)
     return Fl, dFl, Fs, dFs
+
+
+@ti.func
+def magic_formulas(xs: ti.template(), p: ti.template(), sets: ti.template()):
+    """[(Y_k [N], dY_k/dx_k)] of eq. (4) at xs[k] with the coefficients sets[k] (indices of B, C, D,
+    E), as one stacked call (:func:`~vlyap_taichi.engine.lanes.stack`): the bits of one call each."""
+    W = ti.static(xs[0].n)
+    coef = [stack([p[c[j], :] for c in ti.static(sets)]) for j in ti.static(range(4))]
+    Y, dY = magic_formula(stack(xs), coef[0], coef[1], coef[2], coef[3])
+    return [(part(Y, k, W), part(dY, k, W)) for k in ti.static(range(len(xs)))]
+
+
+@ti.func
+def lateral_forces(af, ar, p: ti.template()):
+    """(F_s0 [N], dF/dalpha [N/rad]) of the front, then of the rear axle (eq. 4, lateral), in one
+    stacked call."""
+    mf = magic_formulas([af, ar], p, ti.static((_LAT[True], _LAT[False])))
+    return mf[0][0], mf[0][1], mf[1][0], mf[1][1]
 
 
 #: the switching surfaces of eq. (7), in this order: v_xf = 0 (the sgn(v_xf) factor) and vx = 0
@@ -105,6 +124,8 @@ __all__ = [
     "lateral_force",
     "longitudinal_force",
     "combined_axle_forces",
+    "lateral_forces",
+    "magic_formulas",
     "slip_ratio",
     "rows_div",
     "rows_scaled",

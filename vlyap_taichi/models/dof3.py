@@ -11,7 +11,7 @@ from ._vehicle import (
     I,
     front_speed,
     jumps_where_steered,
-    lateral_force,
+    lateral_forces,
     on_positive_side,
     switches_planar,
 )
@@ -29,8 +29,7 @@ def rhs_3dof_lanes(X: ti.template(), p: ti.template()):
     pf = on_positive_side(front_speed(vy, w, vx, p), p, S_FRONT)
     px = on_positive_side(vx, p, S_SPEED)
     af, ar, daf, dar = slip_angles(vy, w, vx, lf, lr, p[I["delta"], :], cd, sd, p[I["v_eps"], :], pf, px)
-    Fsf, kf = lateral_force(af, p, True)
-    Fsr, kr = lateral_force(ar, p, False)
+    Fsf, kf, Fsr, kr = lateral_forces(af, ar, p)  # both axles in one stacked call
     F = ti.Matrix.rows(
         [
             -vx * w + (Fsf * cd + Fsr) * inv_m,
