@@ -22,7 +22,7 @@ from typing import Any
 import taichi as ti
 
 from ..elementary import log
-from .lanes import gather_cols, select_rows
+from .lanes import gather_cols
 
 #: a crossing is located to |g| <= SWITCH_TOL * |change of g over the step| past it (or the
 #: bracket to 1e-15 of the step): the crossing time to ~1e-12 of the step, far below RK4's error
@@ -37,11 +37,10 @@ MAX_PIECES = 4
 SWITCH_ITERS = 60
 
 
-def make_switching(model: Any, step: Any, W: int, frame: bool) -> dict[str, Any]:
-    """The lane ``ti.func``s of the switch machinery for ``model`` and the stepper's ``step``:
-    ``extend``, ``first_crossing``, ``jump`` and ``resolve_step`` (fixed steps), and the regula
-    falsi's ``bracket``, ``trial_length``, ``take_trial``, which the sub-step driver runs as
-    iterations of its own loop (see each)."""
+def make_switching(model: Any, W: int, frame: bool) -> dict[str, Any]:
+    """The lane ``ti.func``s of the switch machinery for ``model``: ``extend``, ``first_crossing``,
+    ``jump``, and the regula falsi's ``bracket``, ``trial_length``, ``take_trial``, which both
+    drivers of the step loop run as iterations of that loop (see each)."""
     n = model.n
     ns = model.n_switches
     P = model.n_params
@@ -184,74 +183,6 @@ def make_switching(model: Any, step: Any, W: int, frame: bool) -> dict[str, Any]
                         Q[a * n + b, lane] += d[lane]
         return ti.select(map_, log(ti.abs(ti.select(map_, nfp * inv, 1.0))), 0.0)
 
-    @ti.func
-    def resolve_step(X: ti.template(), Q: ti.template(), Pe: ti.template(), h: ti.template(), X1: ti.template(),
-                     Q1: ti.template(), tr1: ti.template(), nsw: ti.template(), C: ti.template(),
-                     aux: ti.template()):  # fmt: skip
-        """Fixed steps: where the step X -> X1 of length h left a frozen side, redo it in pieces in
-        place (X1, Q1, trace integral tr1 incl. ln |det S|, sides Pe, crossings counted in nsw):
-        to each crossing (at most MAX_PIECES - 1 per step), jump, and on to the step's end. One
-        loop, one step per iteration per lane -- a regula-falsi trial (lanes ``loc``) or the rest
-        of the step from the last crossing (lanes ``rem``) -- so the model is inlined once here."""
-        zero = ti.Vector.zero(ti.i32, W)
-        k = first_crossing(X, X1, Pe, zero)
-        loc = ti.cast(k >= 0, ti.i32)  # i32: a comparison's u1 lanes would sum modulo 2
-        if loc.sum() > 0:
-            Xs, Qs = X, Q  # the start of the lane's current piece
-            hs = h + ti.Vector.zero(ti.f64, W)  # time left in the step from Xs
-            acc = ti.Vector.zero(ti.f64, W)  # trace integral (with ln |det S|) up to Xs
-            rem = zero
-            pieces = loc
-            m, fa, fb, tol = bracket(X, X1, Pe, k, hs)
-            gb = fb
-            a = ti.Vector.zero(ti.f64, W)
-            b = hs
-            last = zero
-            Xc, Qc, trc = X1, Q1, tr1
-            it = 0
-            while (loc | rem).sum() > 0 and it < MAX_PIECES * (SWITCH_ITERS + 1):
-                it += 1
-                t = ti.select(loc, trial_length(a, b, fa, fb), hs)
-                Xt, Qt, trt, ht, _rq, _kk = step(Xs, Qs, Pe, t, C, aux)
-                # the rest of a step: taken, unless it crosses again
-                put_rows(rem, Xt, X1)
-                if ti.static(frame):
-                    put_rows(rem, Qt, Q1)
-                for lane in ti.static(range(W)):
-                    tr1[lane] = ti.select(rem[lane], acc[lane] + trt[lane], tr1[lane])
-                kn = first_crossing(Xs, Xt, Pe, rem)
-                again = ti.cast(rem & (kn >= 0) & (pieces < MAX_PIECES), ti.i32)
-                take_trial(Xt, Qt, trt, ht, Pe, m, k, loc, Xc, Qc, trc, gb, a, b, fa, fb, last)  # a regula-falsi trial
-                landed = ti.cast(loc & ((gb >= -tol) | (b - a <= 1e-15 * hs)), ti.i32)
-                if landed.sum() > 0:
-                    ldet = jump(Xc, Qc, Pe, k, landed)
-                    acc = ti.select(landed, acc + trc + ldet, acc)
-                    nsw += ti.cast(landed, ti.i64)
-                    hs = ti.select(landed, hs - b, hs)
-                    Xs = select_rows(landed, Xc, Xs)
-                    if ti.static(frame):
-                        Qs = select_rows(landed, Qc, Qs)
-                if again.sum() > 0:  # the rest crosses another switch: locate that one
-                    k = ti.select(again, kn, k)
-                    m2, fa2, fb2, tol2 = bracket(Xs, Xt, Pe, k, hs)
-                    m, fa, fb, tol = (
-                        ti.select(again, m2, m),
-                        ti.select(again, fa2, fa),
-                        ti.select(again, fb2, fb),
-                        ti.select(again, tol2, tol),
-                    )
-                    gb = ti.select(again, fb2, gb)
-                    a = ti.select(again, 0.0, a)
-                    b = ti.select(again, hs, b)
-                    last = ti.select(again, 0, last)
-                    Xc = select_rows(again, Xt, Xc)
-                    if ti.static(frame):
-                        Qc = select_rows(again, Qt, Qc)
-                    trc = ti.select(again, trt, trc)
-                    pieces += again
-                loc = (loc & (landed == 0)) | again
-                rem = landed
-
     return dict(
         extend=extend,
         first_crossing=first_crossing,
@@ -259,5 +190,4 @@ def make_switching(model: Any, step: Any, W: int, frame: bool) -> dict[str, Any]
         trial_length=trial_length,
         take_trial=take_trial,
         jump=jump,
-        resolve_step=resolve_step,
     )
