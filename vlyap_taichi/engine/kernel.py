@@ -251,8 +251,8 @@ def build_advance(model: Any, stepper: Any, W: int, frame: bool = True, switches
                         # the lane runs the regula-falsi trials (loc) to the crossing and the rest
                         # of its step from there (rem) as later iterations of this loop, one step
                         # call each from (X, Qm) (so the model is inlined once; a landed lane's X,
-                        # Qm are the crossing, Xsave, Qsave its step's start), while its lane-mates
-                        # step on; each lane counts its own steps (sl), renormalises and logs by them
+                        # Qm are the crossing, Xsave its step's start), while its lane-mates step on;
+                        # each lane counts its own steps (sl), renormalises and logs by them
                         sl = ti.Vector.zero(ti.i32, W)
                         active = alive & (sl < nsteps)
                         rph = ti.Vector([(step0 + 1) % renorm for _ in ti.static(range(W))], ti.i32)
@@ -262,8 +262,7 @@ def build_advance(model: Any, stepper: Any, W: int, frame: bool = True, switches
                         ksw = ti.Vector.zero(ti.i32, W)
                         pieces = ti.Vector.zero(ti.i32, W)
                         rfit = ti.Vector.zero(ti.i32, W)
-                        Xsave = X  # the start of a crossing lane's step, its frame
-                        Qsave = Qm
+                        Xsave = X  # the start of a crossing lane's step
                         hs = ti.Vector.zero(ti.f64, W)  # time left in the step from X [s]
                         acc = ti.Vector.zero(ti.f64, W)  # trace integral (with ln |det S|) up to X
                         sm = ti.Vector.zero(ti.f64, W)  # the bracket: frozen side's sign, g m at its ends
@@ -311,8 +310,6 @@ def build_advance(model: Any, stepper: Any, W: int, frame: bool = True, switches
                                 if cross.sum() > 0:  # a whole step or a rest that crosses: locate it
                                     fresh = cross & (rem == 0)
                                     Xsave = select_rows(fresh, X, Xsave)
-                                    if ti.static(frame):
-                                        Qsave = select_rows(fresh, Qm, Qsave)
                                     hs = ti.select(fresh, dt, hs)
                                     acc = ti.select(fresh, 0.0, acc)
                                     pieces = ti.select(fresh, 1, ti.select(cross, pieces + 1, pieces))
@@ -348,11 +345,11 @@ def build_advance(model: Any, stepper: Any, W: int, frame: bool = True, switches
                             if ti.static(vi >= 0):
                                 flips += ti.cast(ok & ((X1[vi, :] >= 0.0) != (xv >= 0.0)), ti.i64)
                                 vmin = ti.select(ok, ti.min(vmin, ti.abs(X1[vi, :])), vmin)
-                            back = rem & commit & (ok == 0)  # a crossing lane failed: back to its step's start
+                            # a crossing lane failed: its state back to its step's start (its frame stays
+                            # the crossing's: a per-lane copy of the frame kept 5-DOF 1.7x slower)
+                            back = rem & commit & (ok == 0)
                             if back.sum() > 0:
                                 X = select_rows(back, Xsave, X)
-                                if ti.static(frame):
-                                    Qm = select_rows(back, Qsave, Qm)
                             X = select_rows(ok, X1, X)
                             if ti.static(frame):
                                 Qm = select_rows(ok, Q1, Qm)
