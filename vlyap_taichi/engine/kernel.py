@@ -25,9 +25,12 @@ Two drivers share those pieces, chosen by the stepper's ``substeps``:
 Where the model names switching surfaces across which f jumps (``Model.switch_lanes``) and the
 run has saltation on, both drivers freeze each lane's side of every surface for a step, land on
 each crossing and map the frame by the saltation matrix (:mod:`.switches`); the crossing's
-ln |det S| joins the trace integral and, for sub-steps, the quadrature. Lanes whose switches do
-not jump (the 3- and 5-DOF models at delta = 0) or runs without saltation take today's
-arithmetic unchanged.
+ln |det S| joins the trace integral and, for sub-steps, the quadrature. Both run the regula-falsi
+trials (and, for fixed steps, the rest of the step past the crossing) as iterations of their step
+loop, each lane on its own while its lane-mates go on; with the landing compiled in, fixed-step
+lanes count their own steps for the Gram-Schmidt and log schedule. Lanes whose switches do not
+jump (the 3- and 5-DOF models at delta = 0) or runs without saltation take today's arithmetic
+unchanged.
 
 With the frame off (``frame`` False) only the state and the integral of tr J are advanced: the
 exponent sum as the time average of tr J, without Gram-Schmidt.
