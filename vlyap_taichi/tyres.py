@@ -29,11 +29,12 @@ def rows_scaled(c, G):
 
 
 @ti.func
-def magic_formula(x, B, C, D, E):
-    """Y [N] and dY/dx of Y = D sin(C atan(Bx - E(Bx - atan Bx))) (eq. 4); x in rad or unit slip."""
+def magic_formula(x, B, C, D, E, equal_tests: ti.template() = False):
+    """Y [N] and dY/dx of Y = D sin(C atan(Bx - E(Bx - atan Bx))) (eq. 4); x in rad or unit slip
+    (``equal_tests``: the form of sincos's quadrant decisions, same values)."""
     bx = B * x
     phi = bx - E * (bx - atan(bx))
-    sin_t, cos_t = sincos(C * atan(phi))
+    sin_t, cos_t = sincos(C * atan(phi), equal_tests)
     dphi = B * (1.0 - E + E / (1.0 + bx * bx))
     return D * sin_t, D * C * cos_t * dphi / (1.0 + phi * phi)
 

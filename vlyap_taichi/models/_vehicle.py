@@ -60,20 +60,21 @@ def combined_axle_forces(alpha, dalpha, kappa, dkappa, p: ti.template(), front: 
 
 
 @ti.func
-def magic_formulas(xs: ti.template(), p: ti.template(), sets: ti.template()):
+def magic_formulas(xs: ti.template(), p: ti.template(), sets: ti.template(), equal_tests: ti.template() = False):
     """[(Y_k [N], dY_k/dx_k)] of eq. (4) at xs[k] with the coefficients sets[k] (indices of B, C, D,
-    E), as one stacked call (:func:`~vlyap_taichi.engine.lanes.stack`): the bits of one call each."""
+    E), as one stacked call (:func:`~vlyap_taichi.engine.lanes.stack`): the bits of one call each
+    (``equal_tests``: the form of sincos's quadrant decisions, same values)."""
     W = ti.static(xs[0].n)
     coef = [stack([p[c[j], :] for c in ti.static(sets)]) for j in ti.static(range(4))]
-    Y, dY = magic_formula(stack(xs), coef[0], coef[1], coef[2], coef[3])
+    Y, dY = magic_formula(stack(xs), coef[0], coef[1], coef[2], coef[3], equal_tests)
     return [(part(Y, k, W), part(dY, k, W)) for k in ti.static(range(len(xs)))]
 
 
 @ti.func
-def lateral_forces(af, ar, p: ti.template()):
+def lateral_forces(af, ar, p: ti.template(), equal_tests: ti.template() = False):
     """(F_s0 [N], dF/dalpha [N/rad]) of the front, then of the rear axle (eq. 4, lateral), in one
     stacked call."""
-    mf = magic_formulas([af, ar], p, ti.static((_LAT[True], _LAT[False])))
+    mf = magic_formulas([af, ar], p, ti.static((_LAT[True], _LAT[False])), equal_tests)
     return mf[0][0], mf[0][1], mf[1][0], mf[1][1]
 
 

@@ -46,6 +46,9 @@ class Model:
     state_names: tuple[str, ...]
     state_units: tuple[str, ...]
     rhs_jac_lanes: Callable[..., Any] = field(repr=False)
+    #: optional: ``rhs_jac_lanes`` in another code form (the same values, bit for bit) for the
+    #: sub-stepping RK4 step, where LLVM compiles that form faster (None: ``rhs_jac_lanes``)
+    rhs_jac_lanes_substeps: Callable[..., Any] | None = field(default=None, repr=False)
     speed_index: int = -1
     #: optional ``ti.func`` ``(p) -> vec(n)``: generalised inertia of each state (for step control)
     inertia: Callable[..., Any] | None = field(default=None, repr=False)

@@ -19,9 +19,10 @@ from .base import Model
 
 
 @ti.func
-def rhs_3dof_lanes(X: ti.template(), p: ti.template()):
+def rhs_3dof_lanes(X: ti.template(), p: ti.template(), equal_tests: ti.template() = False):
     """f = [dvy/dt m/s^2, dw/dt rad/s^2, dvx/dt m/s^2] of eq. (2) and its exact Jacobian, for W
-    lanes: X (3, W) -> (3, W), (9, W)."""
+    lanes: X (3, W) -> (3, W), (9, W) (``equal_tests``: the form of sincos's quadrant decisions,
+    same values)."""
     vy, w, vx = X[0, :], X[1, :], X[2, :]
     m, Iz, lf, lr = p[I["m"], :], p[I["Iz"], :], p[I["lf"], :], p[I["lr"], :]
     cd, sd = p[I["cos_d"], :], p[I["sin_d"], :]
@@ -29,7 +30,7 @@ def rhs_3dof_lanes(X: ti.template(), p: ti.template()):
     pf = on_positive_side(front_speed(vy, w, vx, p), p, S_FRONT)
     px = on_positive_side(vx, p, S_SPEED)
     af, ar, daf, dar = slip_angles(vy, w, vx, lf, lr, p[I["delta"], :], cd, sd, p[I["v_eps"], :], pf, px)
-    Fsf, kf, Fsr, kr = lateral_forces(af, ar, p)  # both axles in one stacked call
+    Fsf, kf, Fsr, kr = lateral_forces(af, ar, p, equal_tests)  # both axles in one stacked call
     F = ti.Matrix.rows(
         [
             -vx * w + (Fsf * cd + Fsr) * inv_m,
@@ -44,6 +45,14 @@ def rhs_3dof_lanes(X: ti.template(), p: ti.template()):
     r2 = [-dFf[j] * sd * inv_m for j in ti.static(range(3))]
     JJ = ti.Matrix.rows([r0[0], r0[1] - vx, r0[2] - w, r1[0], r1[1], r1[2], r2[0] + w, r2[1] + vy, r2[2]])
     return F, JJ
+
+
+@ti.func
+def rhs_3dof_lanes_substeps(X: ti.template(), p: ti.template()):
+    """:func:`rhs_3dof_lanes` with sincos's quadrant decisions as equality tests (same bits; the
+    sub-step kernel with the switch landing ran 6-8 % faster with them, the fixed-step one 1.3x
+    slower: benchmarks/README.md)."""
+    return rhs_3dof_lanes(X, p, True)
 
 
 @ti.func
@@ -69,6 +78,7 @@ MODEL = Model(
     state_units=("m/s", "rad/s", "m/s"),
     inertia=inertia_3dof,
     rhs_jac_lanes=rhs_3dof_lanes,
+    rhs_jac_lanes_substeps=rhs_3dof_lanes_substeps,
     n_switches=2,
     switches_jump=jumps_where_steered,
     switch_lanes=switches_3dof_lanes,

@@ -24,6 +24,8 @@ def make_rk4_lanes(
     n = model.n
     nn = n * n
     rhs = model.rhs_jac_lanes
+    if choose is not None and model.rhs_jac_lanes_substeps is not None:
+        rhs = model.rhs_jac_lanes_substeps  # sub-steps: the model's code form for them
     branch = model.kink_branch_lanes
     adaptive = choose is not None
 
