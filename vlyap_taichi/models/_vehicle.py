@@ -31,10 +31,10 @@ _LON = {front: tuple(I[k + ("f" if front else "r") + "x"] for k in "BCDE") for f
 
 
 @ti.func
-def lateral_force(alpha, p: ti.template(), front: ti.template()):
+def lateral_force(alpha, p: ti.template(), front: ti.template(), equal_tests: ti.template() = False):
     """Steady-state axle lateral force F_s0 [N] and dF/dalpha [N/rad] (eq. 4, lateral coefficients)."""
     k = ti.static(_LAT[front])
-    return magic_formula(alpha, p[k[0], :], p[k[1], :], p[k[2], :], p[k[3], :])
+    return magic_formula(alpha, p[k[0], :], p[k[1], :], p[k[2], :], p[k[3], :], equal_tests)
 
 
 @ti.func
@@ -71,11 +71,25 @@ def magic_formulas(xs: ti.template(), p: ti.template(), sets: ti.template(), equ
 
 
 @ti.func
-def lateral_forces(af, ar, p: ti.template(), equal_tests: ti.template() = False):
-    """(F_s0 [N], dF/dalpha [N/rad]) of the front, then of the rear axle (eq. 4, lateral), in one
-    stacked call."""
+def lateral_forces_stacked(af, ar, p: ti.template(), equal_tests: ti.template()):
+    """:func:`lateral_forces` in one stacked call."""
     mf = magic_formulas([af, ar], p, ti.static((_LAT[True], _LAT[False])), equal_tests)
     return mf[0][0], mf[0][1], mf[1][0], mf[1][1]
+
+
+@ti.func
+def lateral_forces_apart(af, ar, p: ti.template(), equal_tests: ti.template()):
+    """:func:`lateral_forces` in one call per axle."""
+    Fsf, kf = lateral_force(af, p, True, equal_tests)
+    Fsr, kr = lateral_force(ar, p, False, equal_tests)
+    return Fsf, kf, Fsr, kr
+
+
+@ti.func
+def lateral_forces(af, ar, p: ti.template(), equal_tests: ti.template() = False, stacked: ti.template() = True):
+    """(F_s0 [N], dF/dalpha [N/rad]) of the front, then of the rear axle (eq. 4, lateral), in one
+    stacked call (``stacked``) or one call each; the same bits either way."""
+    return ti.static(lateral_forces_stacked if stacked else lateral_forces_apart)(af, ar, p, equal_tests)
 
 
 #: the switching surfaces of eq. (7), in this order: v_xf = 0 (the sgn(v_xf) factor) and vx = 0

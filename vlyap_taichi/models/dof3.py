@@ -19,10 +19,11 @@ from .base import Model
 
 
 @ti.func
-def rhs_3dof_lanes(X: ti.template(), p: ti.template(), equal_tests: ti.template() = False):
+def rhs_3dof_lanes(X: ti.template(), p: ti.template(), equal_tests: ti.template() = False,
+                   stacked: ti.template() = True):  # fmt: skip
     """f = [dvy/dt m/s^2, dw/dt rad/s^2, dvx/dt m/s^2] of eq. (2) and its exact Jacobian, for W
-    lanes: X (3, W) -> (3, W), (9, W) (``equal_tests``: the form of sincos's quadrant decisions,
-    same values)."""
+    lanes: X (3, W) -> (3, W), (9, W). Code forms with the same values: ``equal_tests`` (sincos's
+    quadrant decisions), ``stacked`` (both axles' magic formulas in one call)."""
     vy, w, vx = X[0, :], X[1, :], X[2, :]
     m, Iz, lf, lr = p[I["m"], :], p[I["Iz"], :], p[I["lf"], :], p[I["lr"], :]
     cd, sd = p[I["cos_d"], :], p[I["sin_d"], :]
@@ -30,7 +31,7 @@ def rhs_3dof_lanes(X: ti.template(), p: ti.template(), equal_tests: ti.template(
     pf = on_positive_side(front_speed(vy, w, vx, p), p, S_FRONT)
     px = on_positive_side(vx, p, S_SPEED)
     af, ar, daf, dar = slip_angles(vy, w, vx, lf, lr, p[I["delta"], :], cd, sd, p[I["v_eps"], :], pf, px)
-    Fsf, kf, Fsr, kr = lateral_forces(af, ar, p, equal_tests)  # both axles in one stacked call
+    Fsf, kf, Fsr, kr = lateral_forces(af, ar, p, equal_tests, stacked)  # both axles (stacked: one call)
     F = ti.Matrix.rows(
         [
             -vx * w + (Fsf * cd + Fsr) * inv_m,
@@ -49,10 +50,10 @@ def rhs_3dof_lanes(X: ti.template(), p: ti.template(), equal_tests: ti.template(
 
 @ti.func
 def rhs_3dof_lanes_substeps(X: ti.template(), p: ti.template()):
-    """:func:`rhs_3dof_lanes` with sincos's quadrant decisions as equality tests (same bits; the
-    sub-step kernel with the switch landing ran 6-8 % faster with them, the fixed-step one 1.3x
-    slower: benchmarks/README.md)."""
-    return rhs_3dof_lanes(X, p, True)
+    """:func:`rhs_3dof_lanes` for the sub-step RK4 step (same bits): sincos's quadrant decisions
+    as equality tests, the axles' magic formulas stacked only where the step loop appended the
+    frozen sides (the kernel with the switch landing); measured in benchmarks/README.md."""
+    return rhs_3dof_lanes(X, p, True, ti.static(p.n > N_PARAMS))
 
 
 @ti.func
