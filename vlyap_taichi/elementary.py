@@ -101,6 +101,25 @@ def _cos_kernel(z: ti.f64) -> ti.f64:
 
 
 @ti.func
+def sincos(x: ti.f64):
+    """(sin x, cos x) for |x| <= 1e5 rad with one shared reduction by pi/2 (fdlibm, branch-free)."""
+    kf = ti.floor(x * _INV_PIO2 + 0.5)  # nearest multiple of pi/2 (no add-subtract trick: see module doc)
+    r = ((x - kf * _PIO2_1) - kf * _PIO2_2) - kf * _PIO2_2T
+    z = r * r
+    s = _sin_kernel(r, z)
+    c = _cos_kernel(z)
+    q = kf - 4.0 * ti.floor(kf * 0.25)  # quadrant 0, 1, 2 or 3 (exact, as a double)
+    # one comparison per decision, no OR of comparisons: LLVM's SLP vectoriser left
+    # `(q == 1) | (q == 3)` as eight scalar compares and a mask built bit by bit
+    odd = (q - 2.0 * ti.floor(q * 0.5)) > 0.5  # q = 1 or 3
+    sn = ti.select(odd, c, s)
+    cs = ti.select(odd, s, c)
+    sn = ti.select(q > 1.5, -sn, sn)  # q = 2 or 3
+    cs = ti.select(ti.abs(q - 1.5) < 1.0, -cs, cs)  # q = 1 or 2
+    return sn, cs
+
+
+@ti.func
 def _sincos_reduced(x: ti.f64):
     """(sin r, cos r, q) with x = r + k pi/2, |r| <= pi/4, q = k mod 4 (exact, as a double)."""
     kf = ti.floor(x * _INV_PIO2 + 0.5)  # nearest multiple of pi/2 (no add-subtract trick: see module doc)
@@ -110,25 +129,17 @@ def _sincos_reduced(x: ti.f64):
 
 
 @ti.func
-def _quadrant_single(q: ti.f64):
-    """(swap, negate sin, negate cos) for the quadrant q in 0..3, one comparison each: LLVM's SLP
-    vectoriser left `(q == 1) | (q == 3)` as eight scalar compares and a mask built bit by bit."""
-    return (q - 2.0 * ti.floor(q * 0.5)) > 0.5, q > 1.5, ti.abs(q - 1.5) < 1.0  # q = 1 or 3, 2 or 3, 1 or 2
-
-
-@ti.func
-def _quadrant_equal(q: ti.f64):
-    """(swap, negate sin, negate cos) for the quadrant q in 0..3 as equality tests (same masks)."""
+def _quadrant_equal_tests(q: ti.f64):
+    """(swap, negate sin, negate cos) for the quadrant q in 0..3: q == 1 or 3, q >= 2, q == 1 or 2."""
     return (q == 1.0) | (q == 3.0), q >= 2.0, (q == 1.0) | (q == 2.0)
 
 
 @ti.func
-def sincos(x: ti.f64, equal_tests: ti.template() = False):
-    """(sin x, cos x) for |x| <= 1e5 rad with one shared reduction by pi/2 (fdlibm, branch-free);
-    the quadrant decisions as single comparisons, or as equality tests with ``equal_tests`` (the
-    same values; which is faster depends on the kernel: benchmarks/README.md)."""
+def sincos_equal_tests(x: ti.f64):
+    """:func:`sincos` with the quadrant decisions as equality tests: the same values; which form
+    is faster depends on the kernel (benchmarks/README.md)."""
     s, c, q = _sincos_reduced(x)
-    odd, neg_s, neg_c = ti.static(_quadrant_equal if equal_tests else _quadrant_single)(q)
+    odd, neg_s, neg_c = _quadrant_equal_tests(q)
     sn = ti.select(odd, c, s)
     cs = ti.select(odd, s, c)
     return ti.select(neg_s, -sn, sn), ti.select(neg_c, -cs, cs)

@@ -13,7 +13,7 @@ calls: ``cos(atan(x)) = 1/sqrt(1 + x^2)``; ``sin`` and ``cos`` of one angle shar
 
 import taichi as ti
 
-from .elementary import atan, sincos
+from .elementary import atan, sincos, sincos_equal_tests
 
 
 @ti.func
@@ -34,7 +34,7 @@ def magic_formula(x, B, C, D, E, equal_tests: ti.template() = False):
     (``equal_tests``: the form of sincos's quadrant decisions, same values)."""
     bx = B * x
     phi = bx - E * (bx - atan(bx))
-    sin_t, cos_t = sincos(C * atan(phi), equal_tests)
+    sin_t, cos_t = ti.static(sincos_equal_tests if equal_tests else sincos)(C * atan(phi))
     dphi = B * (1.0 - E + E / (1.0 + bx * bx))
     return D * sin_t, D * C * cos_t * dphi / (1.0 + phi * phi)
 

@@ -71,25 +71,19 @@ def magic_formulas(xs: ti.template(), p: ti.template(), sets: ti.template(), equ
 
 
 @ti.func
-def lateral_forces_stacked(af, ar, p: ti.template(), equal_tests: ti.template()):
-    """:func:`lateral_forces` in one stacked call."""
+def lateral_forces(af, ar, p: ti.template(), equal_tests: ti.template() = False):
+    """(F_s0 [N], dF/dalpha [N/rad]) of the front, then of the rear axle (eq. 4, lateral), in one
+    stacked call."""
     mf = magic_formulas([af, ar], p, ti.static((_LAT[True], _LAT[False])), equal_tests)
     return mf[0][0], mf[0][1], mf[1][0], mf[1][1]
 
 
 @ti.func
-def lateral_forces_apart(af, ar, p: ti.template(), equal_tests: ti.template()):
-    """:func:`lateral_forces` in one call per axle."""
+def lateral_forces_apart(af, ar, p: ti.template(), equal_tests: ti.template() = False):
+    """:func:`lateral_forces` in one call per axle (the same bits)."""
     Fsf, kf = lateral_force(af, p, True, equal_tests)
     Fsr, kr = lateral_force(ar, p, False, equal_tests)
     return Fsf, kf, Fsr, kr
-
-
-@ti.func
-def lateral_forces(af, ar, p: ti.template(), equal_tests: ti.template() = False, stacked: ti.template() = True):
-    """(F_s0 [N], dF/dalpha [N/rad]) of the front, then of the rear axle (eq. 4, lateral), in one
-    stacked call (``stacked``) or one call each; the same bits either way."""
-    return ti.static(lateral_forces_stacked if stacked else lateral_forces_apart)(af, ar, p, equal_tests)
 
 
 #: the switching surfaces of eq. (7), in this order: v_xf = 0 (the sgn(v_xf) factor) and vx = 0
@@ -140,6 +134,7 @@ __all__ = [
     "longitudinal_force",
     "combined_axle_forces",
     "lateral_forces",
+    "lateral_forces_apart",
     "magic_formulas",
     "slip_ratio",
     "rows_div",

@@ -12,6 +12,7 @@ from ._vehicle import (
     front_speed,
     jumps_where_steered,
     lateral_forces,
+    lateral_forces_apart,
     on_positive_side,
     switches_planar,
 )
@@ -31,7 +32,8 @@ def rhs_3dof_lanes(X: ti.template(), p: ti.template(), equal_tests: ti.template(
     pf = on_positive_side(front_speed(vy, w, vx, p), p, S_FRONT)
     px = on_positive_side(vx, p, S_SPEED)
     af, ar, daf, dar = slip_angles(vy, w, vx, lf, lr, p[I["delta"], :], cd, sd, p[I["v_eps"], :], pf, px)
-    Fsf, kf, Fsr, kr = lateral_forces(af, ar, p, equal_tests, stacked)  # both axles (stacked: one call)
+    forces = ti.static(lateral_forces if stacked else lateral_forces_apart)
+    Fsf, kf, Fsr, kr = forces(af, ar, p, equal_tests)  # both axles (stacked: in one call)
     F = ti.Matrix.rows(
         [
             -vx * w + (Fsf * cd + Fsr) * inv_m,
