@@ -119,6 +119,32 @@ def sincos(x: ti.f64):
     return sn, cs
 
 
+@ti.func
+def _sincos_reduced(x: ti.f64):
+    """(sin r, cos r, q) with x = r + k pi/2, |r| <= pi/4, q = k mod 4 (exact, as a double)."""
+    kf = ti.floor(x * _INV_PIO2 + 0.5)  # nearest multiple of pi/2 (no add-subtract trick: see module doc)
+    r = ((x - kf * _PIO2_1) - kf * _PIO2_2) - kf * _PIO2_2T
+    z = r * r
+    return _sin_kernel(r, z), _cos_kernel(z), kf - 4.0 * ti.floor(kf * 0.25)
+
+
+@ti.func
+def _quadrant_equal_tests(q: ti.f64):
+    """(swap, negate sin, negate cos) for the quadrant q in 0..3: q == 1 or 3, q >= 2, q == 1 or 2."""
+    return (q == 1.0) | (q == 3.0), q >= 2.0, (q == 1.0) | (q == 2.0)
+
+
+@ti.func
+def sincos_equal_tests(x: ti.f64):
+    """:func:`sincos` with the quadrant decisions as equality tests: the same values; which form
+    is faster depends on the kernel (benchmarks/README.md)."""
+    s, c, q = _sincos_reduced(x)
+    odd, neg_s, neg_c = _quadrant_equal_tests(q)
+    sn = ti.select(odd, c, s)
+    cs = ti.select(odd, s, c)
+    return ti.select(neg_s, -sn, sn), ti.select(neg_c, -cs, cs)
+
+
 # --- log (fdlibm e_log.c, as in musl) --------------------------------------------------------
 _LN2_HI = 6.93147180369123816490e-01
 _LN2_LO = 1.90821492927058770002e-10

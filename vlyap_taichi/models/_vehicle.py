@@ -31,10 +31,10 @@ _LON = {front: tuple(I[k + ("f" if front else "r") + "x"] for k in "BCDE") for f
 
 
 @ti.func
-def lateral_force(alpha, p: ti.template(), front: ti.template()):
+def lateral_force(alpha, p: ti.template(), front: ti.template(), equal_tests: ti.template() = False):
     """Steady-state axle lateral force F_s0 [N] and dF/dalpha [N/rad] (eq. 4, lateral coefficients)."""
     k = ti.static(_LAT[front])
-    return magic_formula(alpha, p[k[0], :], p[k[1], :], p[k[2], :], p[k[3], :])
+    return magic_formula(alpha, p[k[0], :], p[k[1], :], p[k[2], :], p[k[3], :], equal_tests)
 
 
 @ti.func
@@ -60,21 +60,30 @@ def combined_axle_forces(alpha, dalpha, kappa, dkappa, p: ti.template(), front: 
 
 
 @ti.func
-def magic_formulas(xs: ti.template(), p: ti.template(), sets: ti.template()):
+def magic_formulas(xs: ti.template(), p: ti.template(), sets: ti.template(), equal_tests: ti.template() = False):
     """[(Y_k [N], dY_k/dx_k)] of eq. (4) at xs[k] with the coefficients sets[k] (indices of B, C, D,
-    E), as one stacked call (:func:`~vlyap_taichi.engine.lanes.stack`): the bits of one call each."""
+    E), as one stacked call (:func:`~vlyap_taichi.engine.lanes.stack`): the bits of one call each
+    (``equal_tests``: the form of sincos's quadrant decisions, same values)."""
     W = ti.static(xs[0].n)
     coef = [stack([p[c[j], :] for c in ti.static(sets)]) for j in ti.static(range(4))]
-    Y, dY = magic_formula(stack(xs), coef[0], coef[1], coef[2], coef[3])
+    Y, dY = magic_formula(stack(xs), coef[0], coef[1], coef[2], coef[3], equal_tests)
     return [(part(Y, k, W), part(dY, k, W)) for k in ti.static(range(len(xs)))]
 
 
 @ti.func
-def lateral_forces(af, ar, p: ti.template()):
+def lateral_forces(af, ar, p: ti.template(), equal_tests: ti.template() = False):
     """(F_s0 [N], dF/dalpha [N/rad]) of the front, then of the rear axle (eq. 4, lateral), in one
     stacked call."""
-    mf = magic_formulas([af, ar], p, ti.static((_LAT[True], _LAT[False])))
+    mf = magic_formulas([af, ar], p, ti.static((_LAT[True], _LAT[False])), equal_tests)
     return mf[0][0], mf[0][1], mf[1][0], mf[1][1]
+
+
+@ti.func
+def lateral_forces_apart(af, ar, p: ti.template(), equal_tests: ti.template() = False):
+    """:func:`lateral_forces` in one call per axle (the same bits)."""
+    Fsf, kf = lateral_force(af, p, True, equal_tests)
+    Fsr, kr = lateral_force(ar, p, False, equal_tests)
+    return Fsf, kf, Fsr, kr
 
 
 #: the switching surfaces of eq. (7), in this order: v_xf = 0 (the sgn(v_xf) factor) and vx = 0
@@ -125,6 +134,7 @@ __all__ = [
     "longitudinal_force",
     "combined_axle_forces",
     "lateral_forces",
+    "lateral_forces_apart",
     "magic_formulas",
     "slip_ratio",
     "rows_div",
