@@ -12,7 +12,7 @@ from test_lanes import _compare, _points, _run
 
 from vlyap_taichi.api import model_params, refined_settings
 from vlyap_taichi.engine import kernel as K
-from vlyap_taichi.engine.expm import make_expm
+from vlyap_taichi.engine.expm import make_expm, taylor_remainder
 from vlyap_taichi.engine.lanes import lanes_for
 from vlyap_taichi.grid import Grid, full_states
 from vlyap_taichi.lyapunov import LyapunovRun, lyapunov_spectrum
@@ -182,14 +182,9 @@ def test_lanes_equal_one_point(road):
     _compare(a, b)
 
 
-def test_expm_against_the_eigen_decomposition():
-    """The lane exponential and phi1(A) b of random 5 x 5 matrices of norms 1e-3..1e3 (0 to 12
-    squarings) against e^A = V e^L V^-1 and phi1(A) b = A^-1 (e^A - I) b, to 1e-12 relative."""
-    n, W = 5, 4
-    rng = np.random.default_rng(3)
-    As = [rng.normal(size=(n, n)) * s for s in (1e-3, 0.3, 20.0, 1e3)]
-    As[3] = As[3] - 1.1e3 * np.eye(n) * np.abs(np.linalg.eigvals(As[3]).real).max() / 1e3  # e^A decays
-    bs = rng.normal(size=(W, n))
+def lane_expm(As: list[np.ndarray], bs: np.ndarray, theta: float) -> tuple[np.ndarray, np.ndarray]:
+    """The lane exponential (e^A per lane, (W, n, n)) and phi1(A) b ((W, n)) of W matrices."""
+    W, n = len(As), As[0].shape[0]
     expm = make_expm(n, W, True)
     Ein = ti.ndarray(ti.f64, (n * n, W))
     bin_ = ti.ndarray(ti.f64, (n, W))
@@ -201,7 +196,7 @@ def test_expm_against_the_eigen_decomposition():
         for _ in range(1):
             Am = ti.Matrix([[a[r, c] for c in ti.static(range(W))] for r in ti.static(range(n * n))], ti.f64)
             bm = ti.Matrix([[b[r, c] for c in ti.static(range(W))] for r in ti.static(range(n))], ti.f64)
-            Em, vm = expm(Am, bm)
+            Em, vm = expm(Am, bm, theta)
             for r in ti.static(range(n * n)):
                 for c in ti.static(range(W)):
                     E[r, c] = Em[r, c]
@@ -212,12 +207,65 @@ def test_expm_against_the_eigen_decomposition():
     Ein.from_numpy(np.stack([A.ravel() for A in As], axis=1))
     bin_.from_numpy(bs.T.copy())
     run(Ein, bin_, Eout, vout)
+    return Eout.to_numpy().T.reshape(W, n, n), vout.to_numpy().T
+
+
+def test_expm_against_the_eigen_decomposition():
+    """The lane exponential and phi1(A) b of random 5 x 5 matrices of norms 1e-3..1e3 (0 to 12
+    squarings) against e^A = V e^L V^-1 and phi1(A) b = A^-1 (e^A - I) b, to 1e-12 relative."""
+    n, W = 5, 4
+    rng = np.random.default_rng(3)
+    As = [rng.normal(size=(n, n)) * s for s in (1e-3, 0.3, 20.0, 1e3)]
+    As[3] = As[3] - 1.1e3 * np.eye(n) * np.abs(np.linalg.eigvals(As[3]).real).max() / 1e3  # e^A decays
+    bs = rng.normal(size=(W, n))
+    Es, vs = lane_expm(As, bs, 0.5)
     for k, A in enumerate(As):
         ref = eig_expm(A, 1.0)
-        got = Eout.to_numpy()[:, k].reshape(n, n)
+        got = Es[k]
         assert np.max(np.abs(got - ref)) <= 1e-12 * max(1.0, np.abs(ref).max()) * np.linalg.cond(np.linalg.eig(A)[1])
         phi = np.linalg.solve(A, (ref - np.eye(n)) @ bs[k])
-        assert np.allclose(vout.to_numpy()[:, k], phi, rtol=1e-10, atol=1e-12 * np.abs(phi).max())
+        assert np.allclose(vs[k], phi, rtol=1e-10, atol=1e-12 * np.abs(phi).max())
+
+
+def parlett_expm(T: np.ndarray) -> np.ndarray:
+    """e^T of an upper triangular T with well separated diagonal by Parlett's recurrence (Golub &
+    Van Loan, Matrix Computations, sec. 9.1.4): independent of scaling and squaring."""
+    n = T.shape[0]
+    F = np.diag(np.exp(np.diag(T)))
+    for d in range(1, n):
+        for i in range(n - d):
+            j = i + d
+            acc = T[i, j] * (F[i, i] - F[j, j]) + sum(F[i, k] * T[k, j] - T[i, k] * F[k, j] for k in range(i + 1, j))
+            F[i, j] = acc / (T[i, i] - T[j, j])  # from T F = F T
+    return F
+
+
+def test_expm_scaling_follows_the_power_norms_not_the_norm():
+    """Strongly non-normal matrices (||A||_1 up to 3e4 times the spectral radius, as the vehicle
+    Jacobians are in part), scaled by alpha = max(||A^3||^(1/3), ||A^4||^(1/4)) instead of ||A||_1:
+    e^A and phi1(A) b still within the Taylor remainder at theta (times the squarings' growth and
+    the eigenvectors' condition) of the eigen-decomposition, at theta 0.5 and 1."""
+    n, W = 5, 4
+    rng = np.random.default_rng(5)
+    As = []
+    for scale, coupling in ((2.0, 5.0), (10.0, 20.0), (30.0, 60.0), (5.0, 30.0)):
+        T = np.triu(rng.normal(size=(n, n)) * coupling, 1) - np.diag(np.linspace(0.1, 0.9, n) * scale)
+        V = np.linalg.qr(rng.normal(size=(n, n)))[0]
+        As.append((V @ T @ V.T, V @ parlett_expm(T) @ V.T, V, T))
+    bs = rng.normal(size=(W, n))
+    for theta in (0.5, 1.0):
+        Es, vs = lane_expm([a[0] for a in As], bs, theta)
+        for k, (A, ref, V, T) in enumerate(As):
+            nrm = np.abs(A).sum(axis=0).max()
+            alpha = max(np.abs(np.linalg.matrix_power(A, p)).sum(axis=0).max() ** (1 / p) for p in (3, 4))
+            assert alpha < nrm / 2  # the estimate saves at least one squaring here
+            s = max(np.ceil(np.log2(alpha / theta)), 0)
+            tol = (taylor_remainder(theta) * 2**s + 1e-11) * max(1.0, np.abs(ref).max())  # + the reference's error
+            assert np.max(np.abs(Es[k] - ref)) <= tol, (k, theta, np.max(np.abs(Es[k] - ref)), tol)
+            aug = np.zeros((n + 1, n + 1))  # phi1(A) b: the last column of e^[[T, V^T b], [0, 0]], mapped by V
+            aug[:n, :n], aug[:n, n] = T, V.T @ bs[k]
+            phi = V @ parlett_expm(aug)[:n, n]
+            assert np.max(np.abs(vs[k] - phi)) <= tol * max(1.0, np.abs(phi).max()) / max(1.0, np.abs(ref).max())
 
 
 def test_the_finer_setting_divides_the_sub_step_bounds():

@@ -2,14 +2,20 @@
 Anal. Appl. 26, 2005; Moler & Van Loan, SIAM Rev. 45, 2003), for exponential integrators.
 
 Lane layout as in :mod:`.lanes`: an n x n matrix per lane is (n*n, W), row r*n + c. Each lane is
-scaled by its own power of two, 2^-s with s the least integer such that ||A||_1 / 2^s <= THETA,
-the scaled exponential is the degree-12 Taylor polynomial (Paterson & Stockmeyer, SIAM J. Comput.
-2, 1973: five matrix products) and is squared s times (a dynamic loop to the lanes' largest s;
-each lane squares only its own s times, so lanes give what one point gives alone).
+scaled by its own power of two, 2^-s with s the least integer such that alpha / 2^s <= theta,
+alpha = max(||A^3||_1^(1/3), ||A^4||_1^(1/4)) (Al-Mohy & Higham, SIAM J. Matrix Anal. Appl. 31,
+2009, Thm. 4.2: the Taylor remainder of degree 12 is bounded by that of the scalar series at
+alpha, so sum_{k > 12} theta^k / k! bounds it; alpha <= ||A||_1 and, for the non-normal Jacobians
+of the vehicle models, often several times smaller, which saves squarings). The powers A^2..A^4
+are formed unscaled and scaled afterwards (by 2^-ks, exactly), so the estimate costs no product.
+The scaled exponential is the degree-12 Taylor polynomial (Paterson & Stockmeyer, SIAM J.
+Comput. 2, 1973: five matrix products) and is squared s times (a dynamic loop to the lanes'
+largest s; each lane squares only its own s times, so lanes give what one point gives alone).
 
 With a vector b (n, W) the exponential is that of the augmented matrix [[A, b], [0, 0]], whose
 last column is phi1(A) b = A^-1 (e^A - I) b (Hochbruck & Ostermann, Acta Numer. 19, 2010, sec. 2):
-one exponential gives e^A and phi1(A) b, kept in affine form (the zero last row is never stored).
+one exponential gives e^A and phi1(A) b, kept in affine form (the zero last row is never stored);
+the scaled phi1 is evaluated on the same powers (b, Bb, B^2 b, B^3 b and two products with B^4).
 """
 
 import math
@@ -20,7 +26,7 @@ import taichi as ti
 
 from .lanes import lane_sum, select_rows, tangent_product
 
-#: the scaled matrix has ||A / 2^s||_1 <= THETA: the Taylor remainder is below 2e-14 there
+#: the default bound on alpha / 2^s: there the degree-12 Taylor remainder is below 2e-14
 THETA = 0.5
 #: degree of the Taylor polynomial of the scaled exponential (blocks of four powers)
 DEGREE = 12
@@ -38,9 +44,16 @@ def matvec(A: ti.template(), v: ti.template()):
     )
 
 
+def taylor_remainder(theta: float) -> float:
+    """sum_{k > DEGREE} theta^k / k!: the bound on the relative truncation error of the scaled
+    exponential (before squaring) where alpha / 2^s <= theta."""
+    return sum(theta**k / math.factorial(k) for k in range(DEGREE + 1, DEGREE + 40))
+
+
 def make_expm(n: int, W: int, with_vector: bool) -> Callable[..., Any]:
-    """The lane ``ti.func`` ``expm(A (n*n, W), b (n, W)) -> (E = e^A (n*n, W), v = phi1(A) b
-    (n, W))``; with ``with_vector`` False, b is ignored and v is zero."""
+    """The lane ``ti.func`` ``expm(A (n*n, W), b (n, W), theta) -> (E = e^A (n*n, W), v = phi1(A) b
+    (n, W))`` with scaling bound ``theta`` (a scalar, run time); with ``with_vector`` False, b is
+    ignored and v is zero."""
     nn = n * n
     eye = [1.0 if r == c else 0.0 for r in range(n) for c in range(n)]
 
@@ -62,12 +75,9 @@ def make_expm(n: int, W: int, with_vector: bool) -> Callable[..., Any]:
         )
 
     @ti.func
-    def taylor(B: ti.template()):
-        """sum_{k <= 12} B^k / k! per lane by Paterson-Stockmeyer, P2 + B^4 / 12! then twice
-        P_j + B^4 (...) in a dynamic loop (one product in the compiled body)."""
-        B2 = tangent_product(B, B)
-        B3 = tangent_product(B2, B)
-        B4 = tangent_product(B2, B2)
+    def taylor(B: ti.template(), B2: ti.template(), B3: ti.template(), B4: ti.template()):
+        """sum_{k <= 12} B^k / k! per lane from B..B^4 by Paterson-Stockmeyer, P2 + B^4 / 12! then
+        twice P_j + B^4 (...) in a dynamic loop (one product in the compiled body)."""
         acc = block(B, B2, B3, [INV_FACT[8 + i] for i in ti.static(range(4))]) + INV_FACT[12] * B4
         for it in range(2):  # blocks P1 (it 0) and P0 (it 1)
             c = [ti.select(it == 0, INV_FACT[4 + i], INV_FACT[i]) for i in ti.static(range(4))]
@@ -75,27 +85,41 @@ def make_expm(n: int, W: int, with_vector: bool) -> Callable[..., Any]:
         return acc
 
     @ti.func
-    def phi1_taylor(B: ti.template(), b: ti.template()):
-        """sum_{k <= 12} B^(k-1) b / k! per lane by Horner (a dynamic loop): the last column of the
-        augmented Taylor polynomial."""
-        v = INV_FACT[DEGREE] * b
-        ck = INV_FACT[DEGREE]
-        for it in range(DEGREE - 1):  # k = DEGREE - 1 - it down to 1
-            ck *= DEGREE - it  # 1 / k!
-            v = matvec(B, v) + ck * b
+    def phi1_taylor(B: ti.template(), B2: ti.template(), B3: ti.template(), B4: ti.template(), b: ti.template()):
+        """sum_{k <= 12} B^(k-1) b / k! per lane: the last column of the augmented Taylor
+        polynomial, sum_i B^(4i) sum_l B^l b / (4i + l + 1)! with Horner in B^4 (five products
+        with a vector)."""
+        u = [b, matvec(B, b), matvec(B2, b), matvec(B3, b)]
+        v = lane_sum([INV_FACT[9 + j] * u[j] for j in ti.static(range(4))])
+        for i in ti.static(range(1, -1, -1)):
+            v = matvec(B4, v) + lane_sum([INV_FACT[4 * i + j + 1] * u[j] for j in ti.static(range(4))])
         return v
 
     @ti.func
-    def expm(A: ti.template(), b: ti.template()):
-        """e^A and phi1(A) b per lane by scaling and squaring (Higham 2005)."""
-        nrm = one_norm(A)
-        s = ti.max(ti.ceil(ti.log(ti.max(nrm, THETA) / THETA) / LN2), 0.0)
+    def scaled(c: ti.template(), A: ti.template()):
+        """c A row by row, c one value per lane."""
+        return ti.Matrix.rows([c * A[r, :] for r in ti.static(range(A.n))])
+
+    @ti.func
+    def expm(A: ti.template(), b: ti.template(), theta: ti.template()):
+        """e^A and phi1(A) b per lane by scaling and squaring (Higham 2005), s from
+        alpha = max(||A^3||^(1/3), ||A^4||^(1/4)) (Al-Mohy & Higham 2009)."""
+        A2 = tangent_product(A, A)
+        A3 = tangent_product(A2, A)
+        A4 = tangent_product(A2, A2)
+        # log2(alpha / theta), alpha = max(||A^3||^(1/3), ||A^4||^(1/4)) (logs, not powers: cheaper)
+        la = ti.max(ti.log(ti.max(one_norm(A3), 1e-300)) / 3.0, ti.log(ti.max(one_norm(A4), 1e-300)) / 4.0)
+        s = ti.max(ti.ceil((la - ti.log(theta)) / LN2), 0.0)
         scale = ti.pow(2.0, -s)
-        B = ti.Matrix.rows([A[r, :] * scale for r in ti.static(range(nn))])
-        E = taylor(B)
+        scale2 = scale * scale
+        B = scaled(scale, A)
+        B2 = scaled(scale2, A2)
+        B3 = scaled(scale2 * scale, A3)
+        B4 = scaled(scale2 * scale2, A4)
+        E = taylor(B, B2, B3, B4)
         v = ti.Matrix.zero(ti.f64, n, W)
         if ti.static(with_vector):
-            v = phi1_taylor(B, ti.Matrix.rows([b[r, :] * scale for r in ti.static(range(n))]))
+            v = phi1_taylor(B, B2, B3, B4, scaled(scale, b))
         si = ti.cast(s, ti.i32)
         smax = si[0]
         for lane in ti.static(range(1, W)):

@@ -61,6 +61,9 @@ class ExpMidpoint(Stepper):
     h_slow: float = 0.0025
     v_slow: float = 2.0
     t_cross: float = 1.0
+    #: scaling bound of the exponential, alpha / 2^s <= expm_theta (alpha the Al-Mohy-Higham norm
+    #: estimate of :mod:`~vlyap_taichi.engine.expm`; Taylor remainder 2e-14 at 0.5, 1.7e-10 at 1)
+    expm_theta: float = 0.5
     max_substeps: int = 200_000
     kink_bisections: int = 12
 
@@ -68,7 +71,7 @@ class ExpMidpoint(Stepper):
         return (self.max_substeps, self.kink_bisections)
 
     def constants(self, model: Any) -> tuple[float, ...]:
-        return (self.h_max, self.h_slow, self.v_slow, self.t_cross, self.z_max)
+        return (self.h_max, self.h_slow, self.v_slow, self.t_cross, self.z_max, self.expm_theta)
 
     def refined(self, factor: float = 4.0) -> "ExpMidpoint":
         """h_max, h_slow and z_max / factor and factor times the sub-step limit."""
@@ -98,7 +101,7 @@ class ExpMidpoint(Stepper):
         def choose(X: ti.template(), F: ti.template(), JJ: ti.template(), h: ti.template(), C: ti.template(),
                    Sc: ti.template()):  # fmt: skip
             """Each lane's sub-step [s] within its remaining time h; C = (h_max, h_slow, v_slow,
-            t_cross, z_max)."""
+            t_cross, z_max, expm_theta)."""
             h_max, h_slow, v_slow, t_cross, z_max = C[0], C[1], C[2], C[3], C[4]
             rho = bound(JJ, Sc)
             lim = ti.select(rho * h_max > z_max, z_max / rho, h_max)
@@ -179,11 +182,11 @@ class ExpMidpoint(Stepper):
                     c = F - matvec(JJ, axpy_rows(Xs, -1.0, X))
                     tr = hh * lane_sum([JJ[r * n + r, :] for r in ti.static(range(n))])
                     if ti.static(frame):  # in the frame's coordinates: B = Q^T J Q, Q^T c
-                        E, d = expm_phi(scaled(hh, frame_coordinates(JJ, Q)), scaled(hh, transpose_matvec(Q, c)))
+                        E, d = expm_phi(scaled(hh, frame_coordinates(JJ, Q)), scaled(hh, transpose_matvec(Q, c)), C[5])
                         X1 = X + matvec(Q, d)
                         Q1 = frame_step(Q, E, tr)
                     else:
-                        _E, d = expm_phi(scaled(hh, JJ), scaled(hh, c))
+                        _E, d = expm_phi(scaled(hh, JJ), scaled(hh, c), C[5])
                         X1 = X + d
                 if ti.static(kinks):
                     kinked |= branch(Xs, P) != b0
