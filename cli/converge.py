@@ -22,7 +22,7 @@ def converge(
     threads: int | None = opt_threads(),
 ) -> None:
     """Run a case at the chosen setting and at a 4x finer one (dt/4; rk4-rho also zmax/4; exp-midpoint its step
-    bounds h_max, h_slow, z_max / 4) and report,
+    bounds h_max, h_slow, z_max / 4 and its error tolerance / 64) and report,
     per point and in summary, the change of the largest exponent and of the exponent sum; writes the
     coarse result with d_lle, d_lsum_rel, converged arrays and a PNG map of the changes (--no-figure skips it)."""
     from vlyap_taichi import api, plotting

@@ -21,6 +21,8 @@ from vlyap_taichi.models.base import Model
 from vlyap_taichi.steppers import STEPPERS
 
 EXPM = STEPPERS["exp-midpoint"]
+#: without error control: sub-steps of h_max (Lorenz at tol 1e-8 would take ~20 per output step)
+FIXED_H = dataclasses.replace(EXPM, tol=float("inf"))
 LORENZ_SPECTRUM = np.array([0.9056, 0.0, -14.5723])
 LORENZ_P = np.array([10.0, 28.0, 8.0 / 3.0])
 STIFF = -1e4
@@ -95,14 +97,14 @@ def lorenz_stiff_model() -> Model:
 
 
 def test_lorenz_with_a_stiff_mode_at_a_step_rk4_cannot_take():
-    """h = 0.01, h lambda = -100 for the decoupled mode (RK4 is unstable beyond |h lambda| = 2.79):
+    """h = 0.01 (no error control), h lambda = -100 for the decoupled mode (RK4 is unstable beyond |h lambda| = 2.79):
     over [50, 1050] the Lorenz exponents within 0.03 of the reference spectrum (as for the other
     steppers), the stiff one -1e4 to 1e-6 relative, and the sum -(sigma + 1 + beta) - 1e4."""
     model = lorenz_stiff_model()
     x0 = np.array([[1.0, 1.0, 1.0, 1.0], [-3.0, 2.0, 20.0, -2.0], [5.0, -5.0, 30.0, 0.5]])
     t0, t1 = 50.0, 1050.0
     _, snap, snaps = lyapunov_spectrum(
-        model, x0, LORENZ_P, t_end=t1, dt=0.01, integrator=EXPM, snapshot_times=[t0], chunk_steps=100_000
+        model, x0, LORENZ_P, t_end=t1, dt=0.01, integrator=FIXED_H, snapshot_times=[t0], chunk_steps=100_000
     )
     assert np.all(snap.status == 0)
     spec = (snap.spectrum * t1 - snaps[t0].spectrum * t0) / (t1 - t0)
@@ -127,7 +129,8 @@ def test_trace_identity_on_the_5dof_model(road):
 
 def one_step(model: Model, x0: np.ndarray, p: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
     """States after one step h and the first tangent column (e^{hJ} e_1: frame column times its norm)."""
-    run = LyapunovRun(model, x0, p, dt=h, integrator=dataclasses.replace(EXPM, kink_bisections=0), lanes=False)
+    one = dataclasses.replace(EXPM, kink_bisections=0, tol=np.inf)  # one sub-step: no error control
+    run = LyapunovRun(model, x0, p, dt=h, integrator=one, lanes=False)
     run.advance(1)
     first_log = run._facc.to_numpy()[:, K.block(model.n, K.F_GS)]  # ln of the first Gram-Schmidt norm
     return run.state(), run.frame_now()[:, :, 0] * np.exp(first_log)[:, None]
@@ -274,4 +277,35 @@ def test_the_finer_setting_divides_the_sub_step_bounds():
     st = fine["method"]
     assert fine["dt"] == 0.0025 and st.name == "exp-midpoint"
     assert st.h_max == EXPM.h_max / 4 and st.h_slow == EXPM.h_slow / 4 and st.z_max == EXPM.z_max / 4
+    assert st.tol == EXPM.tol / 64  # the local error is O(h^3)
     assert st.max_substeps == 4 * EXPM.max_substeps
+
+
+def state_after(model: Model, x0: np.ndarray, p: np.ndarray, stepper, t_end: float) -> tuple[np.ndarray, np.ndarray]:
+    """States after t_end [s] (output step 0.01) and the sub-steps each point took."""
+    run, _, _ = lyapunov_spectrum(model, x0, p, t_end=t_end, dt=0.01, integrator=stepper)
+    return run.state(), run.diagnostics()["rk4_steps"]
+
+
+def test_error_control_leaves_linear_systems_alone():
+    """x' = A x: the linearisation is the system, so the estimate (its defect) is rounding and a
+    tight tolerance takes the same sub-steps as none."""
+    A = rotation(0.3) @ np.array([[-1.0, 300.0], [0.0, -2000.0]]) @ rotation(0.3).T
+    x0 = np.array([[1.0, -2.0], [3.0, 0.5]])
+    _, n_free = state_after(linear_model(2), x0, A.ravel(), dataclasses.replace(EXPM, tol=np.inf), 1.0)
+    _, n_tight = state_after(linear_model(2), x0, A.ravel(), dataclasses.replace(EXPM, tol=1e-12), 1.0)
+    assert np.array_equal(n_free, n_tight)
+
+
+def test_error_control_shortens_steps_and_the_error_follows_the_tolerance():
+    """Lorenz over 1 s: tighter tolerances take more sub-steps and land closer to a 100x finer
+    run (the state error falls by at least 10x from no control to tol 1e-8, and monotonically)."""
+    x0 = np.array([[-3.0, 2.0, 20.0], [1.0, 1.0, 1.0]])
+    ref, _ = state_after(LORENZ, x0, LORENZ_P, dataclasses.replace(EXPM, tol=np.inf, h_max=1e-4), 1.0)
+    errs, steps = [], []
+    for tol in (np.inf, 1e-6, 1e-8):
+        x, n = state_after(LORENZ, x0, LORENZ_P, dataclasses.replace(EXPM, tol=tol), 1.0)
+        errs.append(np.abs(x - ref).max())
+        steps.append(n.sum())
+    assert steps[0] == 2 * 100 and steps[0] < steps[1] < steps[2], steps
+    assert errs[0] > errs[1] > errs[2] and errs[2] <= errs[0] / 10, errs

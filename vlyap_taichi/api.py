@@ -405,7 +405,8 @@ CONVERGE_SUM_TOL = 1e-3
 
 def refined_settings(dt: float, method: str | Stepper, renorm: int, factor: int = 4) -> dict[str, Any]:
     """The ``factor``-times finer setting: dt / factor and the stepper's own finer setting
-    (:meth:`Stepper.refined`: rk4-rho zmax / factor, exp-midpoint its step bounds / factor); the
+    (:meth:`Stepper.refined`: rk4-rho zmax / factor, exp-midpoint its step bounds / factor and its
+    error tolerance / factor^3); the
     Gram-Schmidt interval is kept the same in time."""
     integ = get_integrator(method)
     finer = integ.refined(factor)

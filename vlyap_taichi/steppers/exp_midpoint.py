@@ -22,7 +22,12 @@ Sub-steps: h = t_rem / ceil(t_rem / limit) (equal sub-steps that land on the end
 step) with limit = ``h_max``, at most ``z_max`` / rho (rho the energy-scaled spectral bound of
 :mod:`.rk4_rho`: beyond h rho = 30 rounding, not the method, would limit the frame), and at most
 ``h_slow`` while the car heads for vx = 0 (|vx| < ``v_slow`` [m/s] and |vx| < ``t_cross`` [s] *
-|dvx/dt|: the sgn factors of eq. 7 make f jump at vx = 0). The engine renormalises after every
+|dvx/dt|: the sgn factors of eq. 7 make f jump at vx = 0); where the local error estimate
+exceeds ``tol`` the step is shortened (equal sub-steps again) and the midpoint predicted anew, at
+most ``max_trials`` predictions per sub-step. The estimate is the defect of the linearisation at
+the step's start, r = f(x) - f(xm) - J(xm)(x - xm) = h^2 f''[f, f] / 8 + ..., times h / 3 (the
+step's error is h^3 f''[f, f] / 24 to leading order), damped by 1 + h max(0, -J_ii) / 2 along the
+stiff diagonal modes, in the norm max_i |e_i| / (1 + |x_i|). The engine renormalises after every
 sub-step and lands sub-steps on the model's kinks.
 """
 
@@ -35,7 +40,7 @@ import taichi as ti
 
 from ..engine.expm import make_expm, matvec
 from ..engine.givens import make_frame_step
-from ..engine.lanes import axpy_rows, lane_sum
+from ..engine.lanes import axpy_rows, lane_sum, select_rows
 from .base import Stepper
 from .rk4_rho import RK4Rho, make_spectral_bound
 
@@ -43,27 +48,32 @@ from .rk4_rho import RK4Rho, make_spectral_bound
 @dataclass(frozen=True)
 class ExpMidpoint(Stepper):
     """Exponential midpoint (local linearisation at the predicted midpoint) for state and frame,
-    sub-steps <= h_max, h rho <= z_max, <= h_slow near vx = 0, landing on the model's kinks;
-    Gram-Schmidt every sub-step."""
+    sub-steps <= h_max, h rho <= z_max, <= h_slow near vx = 0, local error <= tol, landing on the
+    model's kinks; Gram-Schmidt every sub-step."""
 
     name = "exp-midpoint"
     description = (
         "exponential midpoint: state and frame along the flow of the linearisation at the predicted "
         "midpoint xm (x + h phi1(hJ)(f - J(xm - x)), e^{hJ} Q by scaling and squaring, J = J(xm)); "
         "sub-steps h <= min(dt, h_max), h <= h_slow while |vx| < v_slow and |vx| < t_cross |dvx/dt|, "
-        "h rho <= z_max, landing on the model's kinks; Gram-Schmidt every sub-step"
+        "h rho <= z_max, shortened where the local error estimate (the linearisation's defect) exceeds "
+        "tol, landing on the model's kinks; Gram-Schmidt every sub-step"
     )
     substeps = True
     z_resolved = float("inf")
 
-    h_max: float = 0.004
+    h_max: float = 0.01
     z_max: float = 30.0
     h_slow: float = 0.0025
     v_slow: float = 2.0
     t_cross: float = 1.0
-    #: scaling bound of the exponential, alpha / 2^s <= expm_theta (alpha the Al-Mohy-Higham norm
-    #: estimate of :mod:`~vlyap_taichi.engine.expm`; Taylor remainder 2e-14 at 0.5, 1.7e-10 at 1)
-    expm_theta: float = 0.5
+    #: local error tolerance (max_i |e_i| / (1 + |x_i|) per sub-step; inf: no error control)
+    tol: float = 1e-8
+    #: midpoint predictions per sub-step (the last is taken whatever its error)
+    max_trials: int = 4
+    #: scaling bound of the exponential: alpha / 2^s <= expm_theta (Taylor remainder
+    #: :func:`~vlyap_taichi.engine.expm.taylor_remainder`, 2e-14 at 0.5, 1.7e-10 at 1)
+    expm_theta: float = 1.0
     max_substeps: int = 200_000
     kink_bisections: int = 12
 
@@ -71,15 +81,18 @@ class ExpMidpoint(Stepper):
         return (self.max_substeps, self.kink_bisections)
 
     def constants(self, model: Any) -> tuple[float, ...]:
-        return (self.h_max, self.h_slow, self.v_slow, self.t_cross, self.z_max, self.expm_theta)
+        return (self.h_max, self.h_slow, self.v_slow, self.t_cross, self.z_max, self.tol, self.expm_theta,
+                float(self.max_trials))  # fmt: skip
 
     def refined(self, factor: float = 4.0) -> "ExpMidpoint":
-        """h_max, h_slow and z_max / factor and factor times the sub-step limit."""
+        """h_max, h_slow and z_max / factor, tol / factor^3 (the local error is O(h^3)) and factor
+        times the sub-step limit."""
         return dataclasses.replace(
             self,
             h_max=self.h_max / factor,
             h_slow=self.h_slow / factor,
             z_max=self.z_max / factor,
+            tol=self.tol / factor**3,
             max_substeps=self.max_substeps * int(factor),
         )
 
@@ -98,10 +111,17 @@ class ExpMidpoint(Stepper):
         eye = [1.0 if k // n == k % n else 0.0 for k in range(n * n)]
 
         @ti.func
+        def equal_steps(h: ti.template(), lim: ti.template()):
+            """The first of equal sub-steps of at most ``lim`` that land on the end of the remaining
+            time h [s] (per lane)."""
+            over = h > lim * (1.0 + 1e-12)
+            return ti.select(over, h / ti.ceil(h / lim), h)
+
+        @ti.func
         def choose(X: ti.template(), F: ti.template(), JJ: ti.template(), h: ti.template(), C: ti.template(),
                    Sc: ti.template()):  # fmt: skip
             """Each lane's sub-step [s] within its remaining time h; C = (h_max, h_slow, v_slow,
-            t_cross, z_max, expm_theta)."""
+            t_cross, z_max)."""
             h_max, h_slow, v_slow, t_cross, z_max = C[0], C[1], C[2], C[3], C[4]
             rho = bound(JJ, Sc)
             lim = ti.select(rho * h_max > z_max, z_max / rho, h_max)
@@ -109,8 +129,7 @@ class ExpMidpoint(Stepper):
                 av = ti.abs(X[vi, :])
                 slow = (av < v_slow) & (av < t_cross * ti.abs(F[vi, :]))
                 lim = ti.select(slow & (h_slow < h_max), h_slow, lim)
-            over = h > lim * (1.0 + 1e-12)  # equal sub-steps that land on the end of the output step
-            return ti.select(over, h / ti.ceil(h / lim), h)
+            return equal_steps(h, lim)
 
         @ti.func
         def scaled(hh: ti.template(), A: ti.template()):
@@ -153,45 +172,89 @@ class ExpMidpoint(Stepper):
             )
 
         @ti.func
+        def predict(X: ti.template(), F0: ti.template(), J0: ti.template(), hh: ti.template()):
+            """The predicted midpoint xm = x + (I - h J/2)^-1 h f(x) / 2 (a linearly implicit Euler
+            half-step: L-stable; J = J(x), or after a shortened trial J at its midpoint: its O(h^2)
+            error moves x1 by O(h^4), the bracket of the step being stationary in xm to first order)."""
+            half = 0.5 * hh
+            M = ti.Matrix.rows([eye[k] - half * J0[k, :] for k in ti.static(range(n * n))])
+            return X + solve(M, scaled(half, F0))
+
+        @ti.func
+        def local_error(X: ti.template(), F0: ti.template(), Xm: ti.template(), F: ti.template(),
+                        JJ: ti.template(), hh: ti.template()):  # fmt: skip
+            """The step's estimated local error in units of the tolerance's scale (W,): r = f(x) - f(xm)
+            - J(xm)(x - xm), the defect of the linearisation at the step's start (h^2 f''[f, f] / 8
+            to leading order), times h / 3 (the step's error is h^3 f''[f, f] / 24), each component
+            divided by 1 + h max(0, -J_ii) / 2 as the flow damps it along a stiff diagonal mode (the
+            wheel spins); max_i |e_i| / (1 + |x_i|)."""
+            r = F0 - F - matvec(JJ, axpy_rows(X, -1.0, Xm))
+            err = ti.Vector.zero(ti.f64, W)
+            for i in ti.static(range(n)):
+                damp = 1.0 + 0.5 * hh * ti.max(-JJ[i * n + i, :], 0.0)
+                err = ti.max(err, ti.abs(r[i, :]) * (hh / 3.0) / (damp * (1.0 + ti.abs(X[i, :]))))
+            return err
+
+        @ti.func
         def exp_midpoint_step(
             X: ti.template(), Q: ti.template(), P: ti.template(), h: ti.template(), C: ti.template(), aux: ti.template()
         ):
             """One sub-step [s]: xm = x + (I - hJ/2)^-1 h f / 2, then with J = J(xm), x1 = x + h phi1(hJ)
-            (f(xm) - J (xm - x)) and Q1 = e^{hJ} Q; two (f, J) evaluations, one 5 x 5 solve and one
-            augmented exponential, in a dynamic two-stage loop (the model appears once in the kernel)."""
+            (f(xm) - J (xm - x)) and Q1 = e^{hJ} Q. The step h is the bounds' (``choose``) or, where the
+            local error estimate exceeds ``tol``, shortened (h (0.9 / err)^(1/3) within [0.2 h, 0.9 h],
+            equal sub-steps to the end of the output step) and the midpoint predicted again, at most
+            ``max_trials`` midpoints per sub-step; one (f, J) evaluation per trial in a dynamic loop
+            (the model appears once in the kernel), one augmented exponential per sub-step."""
+            tol, theta = C[5], C[6]
+            trials = ti.max(ti.cast(C[7], ti.i32), 1)
+            F0 = ti.Matrix.zero(ti.f64, n, W)
             Xs = X
             X1 = X
             Q1 = Q
-            hh = h
             tr = ti.Vector.zero(ti.f64, W)
-            b0 = ti.Vector.zero(ti.i32, W)
+            hh = h
+            hm = h
             kinked = ti.Vector.zero(ti.i32, W)
-            if ti.static(kinks):
-                b0 = branch(X, P)
-            for stage in range(2):
+            pend = ti.Vector([1 for _ in ti.static(range(W))], ti.i32)
+            for it in range(1 + trials):
                 F, JJ = rhs(Xs, P)
-                if stage == 0:
+                if it == 0:
+                    F0 = F
                     hh = choose(X, F, JJ, h, C, aux)
-                    # the predicted midpoint xm: a linearly implicit Euler half-step (L-stable; its
-                    # O(h^2) error moves x1 by O(h^4): c below is stationary in xm to first order)
-                    half = 0.5 * hh
-                    M = ti.Matrix.rows([eye[k] - half * JJ[k, :] for k in ti.static(range(n * n))])
-                    Xs = X + solve(M, scaled(half, F))
                 else:
-                    # the flow of the linearisation at xm, y' = f(xm) + J(xm) (y - xm), from x
-                    c = F - matvec(JJ, axpy_rows(Xs, -1.0, X))
-                    tr = hh * lane_sum([JJ[r * n + r, :] for r in ti.static(range(n))])
-                    if ti.static(frame):  # in the frame's coordinates: B = Q^T J Q, Q^T c
-                        E, d = expm_phi(scaled(hh, frame_coordinates(JJ, Q)), scaled(hh, transpose_matvec(Q, c)), C[5])
-                        X1 = X + matvec(Q, d)
-                        Q1 = frame_step(Q, E, tr)
-                    else:
-                        _E, d = expm_phi(scaled(hh, JJ), scaled(hh, c), C[5])
-                        X1 = X + d
-                if ti.static(kinks):
-                    kinked |= branch(Xs, P) != b0
-            if ti.static(kinks):
-                kinked |= branch(X1, P) != b0
-            return X1, Q1, tr, hh, ti.Matrix.zero(ti.f64, n, W), kinked
+                    err = local_error(X, F0, Xs, F, JJ, hh) / tol
+                    acc = pend & ((err <= 1.0) | (it >= trials))
+                    if acc.sum() > 0:
+                        # the flow of the linearisation at xm, y' = f(xm) + J(xm) (y - xm), from x
+                        c = F - matvec(JJ, axpy_rows(Xs, -1.0, X))
+                        trs = hh * lane_sum([JJ[r * n + r, :] for r in ti.static(range(n))])
+                        Xa = X
+                        Qa = Q
+                        if ti.static(frame):  # in the frame's coordinates: B = Q^T J Q, Q^T c
+                            E, d = expm_phi(
+                                scaled(hh, frame_coordinates(JJ, Q)), scaled(hh, transpose_matvec(Q, c)), theta
+                            )
+                            Xa = X + matvec(Q, d)
+                            Qa = frame_step(Q, E, trs)
+                        else:
+                            _E, d = expm_phi(scaled(hh, JJ), scaled(hh, c), theta)
+                            Xa = X + d
+                        X1 = select_rows(acc, Xa, X1)
+                        if ti.static(frame):
+                            Q1 = select_rows(acc, Qa, Q1)
+                        tr = ti.select(acc, trs, tr)
+                        hm = ti.select(acc, hh, hm)
+                        if ti.static(kinks):
+                            b0 = branch(X, P)
+                            left = (branch(Xs, P) != b0) | (branch(Xa, P) != b0)
+                            kinked = ti.select(acc, ti.cast(left, ti.i32), kinked)
+                    pend = pend & (acc == 0)
+                    if pend.sum() > 0:  # shorten: h (0.9 / err)^(1/3) within [0.2 h, 0.9 h]
+                        shrink = ti.min(ti.max(0.9 * ti.exp(-ti.log(ti.max(err, 1e-300)) / 3.0), 0.2), 0.9)
+                        hh = ti.select(pend, equal_steps(h, shrink * hh), hh)
+                if pend.sum() == 0:
+                    break
+                Xs = predict(X, F0, JJ, hh)  # the first prediction, or again with the shortened step
+            return X1, Q1, tr, hm, ti.Matrix.zero(ti.f64, n, W), kinked
 
         return exp_midpoint_step
