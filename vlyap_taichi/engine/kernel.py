@@ -459,7 +459,11 @@ def build_advance(model: Any, stepper: Any, W: int, frame: bool = True, switches
                             kact = active & (rf == 0)
                             commit = kact
                         if ti.static(kinks):
-                            first = (trial == 0) & (rf == 0)
+                            # without the landing compiled in, the forms without rf (the same
+                            # values): with them the 5-DOF kink bisection's loop ran 1.47x slower
+                            first = trial == 0
+                            if ti.static(switched):
+                                first = (trial == 0) & (rf == 0)
                             start = first & (kinked != 0) & (hcross <= 0.0) & (nbis > 0)
                             # trial 0 of a lane: keep its result (used where no shorter trial stays)
                             X0 = select_rows(first, X1, X0)
@@ -471,7 +475,9 @@ def build_advance(model: Any, stepper: Any, W: int, frame: bool = True, switches
                             hi = ti.select(first, h, hi)
                             lo = ti.select(first, 0.0, lo)
                             # bisection trials: the longest that stays, the shortest that crosses
-                            bis = (trial > 0) & kact
+                            bis = (first == 0) & active
+                            if ti.static(switched):
+                                bis = (trial > 0) & kact
                             stays = bis & (kinked == 0)
                             lo = ti.select(stays, h, lo)
                             XK = select_rows(stays, X1, XK)
