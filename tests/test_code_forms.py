@@ -1,6 +1,7 @@
 """Code forms chosen per kernel for speed give the same bits: sincos's quadrant decisions as
-single comparisons or equality tests, and the 3-DOF model's sub-step form (rhs_jac_lanes_substeps)
-against rhs_jac_lanes, with and without the frozen-side parameter rows the switch landing appends."""
+single comparisons or equality tests, and the 3- and 5-DOF models' sub-step forms
+(rhs_jac_lanes_substeps) against rhs_jac_lanes, with and without the frozen-side parameter rows
+the switch landing appends."""
 
 import numpy as np
 import taichi as ti
@@ -70,6 +71,28 @@ def test_3dof_substep_form_bitwise():
             if extra:
                 p = np.concatenate([p, rng.choice([-1.0, 0.0, 1.0], size=(N, extra))], axis=1)
             assert p.shape[1] == N_PARAMS + extra
+            out = np.zeros((N, 2, model.n + model.n * model.n))
+            _rhs_forms(model, p.shape[1])(X, p, out)
+            assert np.all(np.isfinite(out))
+            assert np.array_equal(out[:, 0].view(np.int64), out[:, 1].view(np.int64)), (delta, extra)
+
+
+def test_5dof_substep_form_bitwise():
+    model = api.get_model(5)
+    rng = np.random.default_rng(11)
+    N = 32 * W
+    vx = rng.uniform(-40, 40, N)
+    vx[::5] = rng.uniform(-0.6, 0.6, N)[::5]  # inside and around the low-speed floor
+    re = 0.3
+    wheels = (vx / re)[:, None] * (1.0 + rng.uniform(-0.3, 0.3, (N, 2)))  # slip ratios up to +-0.3
+    wheels[::7] = rng.uniform(-5, 5, (len(wheels[::7]), 2))  # spinning and locked wheels
+    X = np.column_stack([rng.uniform(-10, 10, N), rng.uniform(-1, 1, N), vx, wheels])
+    for delta in (0.0, 0.02):
+        pv = api.model_params(road="low", delta=delta, v_eps=0.5).vector()
+        for extra in (0, model.n_switches):
+            p = np.tile(pv, (N, 1))
+            if extra:
+                p = np.concatenate([p, rng.choice([-1.0, 0.0, 1.0], size=(N, extra))], axis=1)
             out = np.zeros((N, 2, model.n + model.n * model.n))
             _rhs_forms(model, p.shape[1])(X, p, out)
             assert np.all(np.isfinite(out))

@@ -38,18 +38,19 @@ def lateral_force(alpha, p: ti.template(), front: ti.template(), equal_tests: ti
 
 
 @ti.func
-def longitudinal_force(kappa, p: ti.template(), front: ti.template()):
+def longitudinal_force(kappa, p: ti.template(), front: ti.template(), equal_tests: ti.template() = False):
     """Steady-state axle longitudinal force F_l0 [N] and dF/dkappa [N] (eq. 4, longitudinal)."""
     k = ti.static(_LON[front])
-    return magic_formula(kappa, p[k[0], :], p[k[1], :], p[k[2], :], p[k[3], :])
+    return magic_formula(kappa, p[k[0], :], p[k[1], :], p[k[2], :], p[k[3], :], equal_tests)
 
 
 @ti.func
-def combined_axle_forces(alpha, dalpha, kappa, dkappa, p: ti.template(), front: ti.template()):
+def combined_axle_forces(alpha, dalpha, kappa, dkappa, p: ti.template(), front: ti.template(),
+                         equal_tests: ti.template() = False):  # fmt: skip
     """(F_l [N], grad F_l, F_s [N], grad F_s) of one axle under combined slip (eqs. 4 and 8);
     gradients (5, W) w.r.t. the 5-DOF state [vy, w, vx, wf, wr]."""
-    Fs0, dFs0 = lateral_force(alpha, p, front)
-    Fl0, dFl0 = longitudinal_force(kappa, p, front)
+    Fs0, dFs0 = lateral_force(alpha, p, front, equal_tests)
+    Fl0, dFl0 = longitudinal_force(kappa, p, front, equal_tests)
     Gx, dGx_da, dGx_dk = combined_weight(alpha, kappa, p[I["rx1"], :], p[I["rx2"], :])
     Gy, dGy_dk, dGy_da = combined_weight(kappa, alpha, p[I["ry1"], :], p[I["ry2"], :])
     Fl = Fl0 * Gx

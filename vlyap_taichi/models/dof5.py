@@ -19,10 +19,10 @@ from .base import Model
 
 
 @ti.func
-def rhs_5dof_lanes(X: ti.template(), p: ti.template()):
+def rhs_5dof_lanes(X: ti.template(), p: ti.template(), equal_tests: ti.template() = False):
     """f = [dvy/dt, dw/dt, dvx/dt, dwf/dt, dwr/dt] (m/s^2, rad/s^2) of eq. (3), with slip ratios
     of eqs. (5)-(6), slip angles of eq. (7), combined slip of eq. (8), and its exact Jacobian, for
-    W lanes: X (5, W) -> (5, W), (25, W)."""
+    W lanes: X (5, W) -> (5, W), (25, W) (``equal_tests``: sincos's quadrant form, same values)."""
     vy, w, vx, wf, wr = X[0, :], X[1, :], X[2, :], X[3, :], X[4, :]
     m, Iz, lf, lr = p[I["m"], :], p[I["Iz"], :], p[I["lf"], :], p[I["lr"], :]
     Jw, Re = p[I["J"], :], p[I["Re"], :]
@@ -40,8 +40,8 @@ def rhs_5dof_lanes(X: ti.template(), p: ti.template()):
     kr, dkr_dw, dkr_dv = slip_ratio(wr, Re, vx, v_eps)
     dkf = ti.Matrix.rows([dkf_dv * sd, dkf_dv * lf * sd, dkf_dv * cd, dkf_dw, zero])
     dkr = ti.Matrix.rows([zero, zero, dkr_dv, zero, dkr_dw])
-    Flf, dFlf, Fsf, dFsf = combined_axle_forces(af, daf, kf, dkf, p, True)
-    Flr, dFlr, Fsr, dFsr = combined_axle_forces(ar, dar, kr, dkr, p, False)
+    Flf, dFlf, Fsf, dFsf = combined_axle_forces(af, daf, kf, dkf, p, True, equal_tests)
+    Flr, dFlr, Fsr, dFsr = combined_axle_forces(ar, dar, kr, dkr, p, False, equal_tests)
     Fy_f = Flf * sd + Fsf * cd  # front axle force along the body's y axis
     dFy_f = rows_scaled(sd, dFlf) + rows_scaled(cd, dFsf)
     F = ti.Matrix.rows(
@@ -68,6 +68,13 @@ def rhs_5dof_lanes(X: ti.template(), p: ti.template()):
         ]
     )  # fmt: skip
     return F, JJ
+
+
+@ti.func
+def rhs_5dof_lanes_substeps(X: ti.template(), p: ti.template()):
+    """:func:`rhs_5dof_lanes` for the sub-step RK4 step (same bits): sincos's quadrant decisions as
+    equality tests, which LLVM compiles faster there (5-8 %, measured in benchmarks/README.md)."""
+    return rhs_5dof_lanes(X, p, True)
 
 
 @ti.func
@@ -106,6 +113,7 @@ MODEL = Model(
     state_units=("m/s", "rad/s", "m/s", "rad/s", "rad/s"),
     inertia=inertia_5dof,
     rhs_jac_lanes=rhs_5dof_lanes,
+    rhs_jac_lanes_substeps=rhs_5dof_lanes_substeps,
     kink_branch_lanes=kink_branch_5dof_lanes,
     n_switches=2,
     switches_jump=jumps_where_steered,
