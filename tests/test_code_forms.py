@@ -58,12 +58,10 @@ def _rhs_forms(model, rows):
     return run
 
 
-def test_3dof_substep_form_bitwise():
-    model = api.get_model(3)
-    rng = np.random.default_rng(7)
-    N = 64 * W
-    X = np.stack([rng.uniform(-10, 10, N), rng.uniform(-1, 1, N), rng.uniform(-40, 40, N)], axis=1)
-    X[::5, 2] = rng.uniform(-0.6, 0.6, N)[::5]  # inside and around the low-speed floor
+def _assert_forms_equal(model, X: np.ndarray, rng: np.random.Generator) -> None:
+    """Both code forms of f and J bit for bit at the states X, low road, delta 0 and 0.02, with and
+    without frozen-side rows (random sides, none frozen included)."""
+    N = X.shape[0]
     for delta in (0.0, 0.02):
         pv = api.model_params(road="low", delta=delta, v_eps=0.5).vector()
         for extra in (0, model.n_switches):
@@ -77,8 +75,15 @@ def test_3dof_substep_form_bitwise():
             assert np.array_equal(out[:, 0].view(np.int64), out[:, 1].view(np.int64)), (delta, extra)
 
 
+def test_3dof_substep_form_bitwise():
+    rng = np.random.default_rng(7)
+    N = 64 * W
+    X = np.stack([rng.uniform(-10, 10, N), rng.uniform(-1, 1, N), rng.uniform(-40, 40, N)], axis=1)
+    X[::5, 2] = rng.uniform(-0.6, 0.6, N)[::5]  # inside and around the low-speed floor
+    _assert_forms_equal(api.get_model(3), X, rng)
+
+
 def test_5dof_substep_form_bitwise():
-    model = api.get_model(5)
     rng = np.random.default_rng(11)
     N = 32 * W
     vx = rng.uniform(-40, 40, N)
@@ -87,13 +92,4 @@ def test_5dof_substep_form_bitwise():
     wheels = (vx / re)[:, None] * (1.0 + rng.uniform(-0.3, 0.3, (N, 2)))  # slip ratios up to +-0.3
     wheels[::7] = rng.uniform(-5, 5, (len(wheels[::7]), 2))  # spinning and locked wheels
     X = np.column_stack([rng.uniform(-10, 10, N), rng.uniform(-1, 1, N), vx, wheels])
-    for delta in (0.0, 0.02):
-        pv = api.model_params(road="low", delta=delta, v_eps=0.5).vector()
-        for extra in (0, model.n_switches):
-            p = np.tile(pv, (N, 1))
-            if extra:
-                p = np.concatenate([p, rng.choice([-1.0, 0.0, 1.0], size=(N, extra))], axis=1)
-            out = np.zeros((N, 2, model.n + model.n * model.n))
-            _rhs_forms(model, p.shape[1])(X, p, out)
-            assert np.all(np.isfinite(out))
-            assert np.array_equal(out[:, 0].view(np.int64), out[:, 1].view(np.int64)), (delta, extra)
+    _assert_forms_equal(api.get_model(5), X, rng)
