@@ -11,12 +11,11 @@ import functools
 import taichi as ti
 
 #: points per thread, per state dimension, by the doubles in one vector register of the CPU
-#: (:func:`vector_doubles`; measured in benchmarks/README.md): 8 with AVX-512; with AVX2 one
-#: register per quantity for every model (chosen while Taichi's CPU multithreading pass still ran
-#: a loop of <= 512 iterations on one core, which slowed the 8-lane paper grid; not re-measured
-#: since that pass is off, see backend.INIT_OPTIONS). Other widths: :data:`LANES`, at most one
-#: register.
-LANES_BY_WIDTH = {8: {2: 8, 3: 8, 5: 4}, 4: {2: 4, 3: 4, 5: 4}}
+#: (:func:`vector_doubles`; measured in benchmarks/README.md): 8 with AVX-512; with AVX2 8 for
+#: the 2-DOF model (two registers per quantity: 1.43x faster than 4 on the paper grid, two
+#: threads) and 4 for the 3- and 5-DOF models (8: 3-DOF the same, 5-DOF 1.38x slower). Other
+#: widths: :data:`LANES`, at most one register.
+LANES_BY_WIDTH = {8: {2: 8, 3: 8, 5: 4}, 4: {2: 8, 3: 4, 5: 4}}
 LANES = LANES_BY_WIDTH[8]
 DEFAULT_LANES = 4
 
