@@ -2,6 +2,7 @@
 
 import taichi as ti
 
+from ..engine.lanes import vector_doubles
 from ..tyres import slip_angles
 from ._outcomes import complete_with_speed, outcome_recovered
 from ._vehicle import (
@@ -50,12 +51,22 @@ def rhs_3dof_lanes(X: ti.template(), p: ti.template(), equal_tests: ti.template(
     return F, JJ
 
 
+#: the plain sub-step kernel (no switch landing) takes the sub-step form (one call per axle,
+#: sincos's quadrant decisions as equality tests) only with AVX-512, where it was measured faster;
+#: with AVX2 the fixed step's form is faster there (3-DOF `rk4-rho` against fixed RK4 1.11 / 1.26
+#: instead of 1.22 / 1.49, high / low road, paper grid; benchmarks/README.md)
+_APART_IN_PLAIN_KERNEL = vector_doubles() >= 8
+
+
 @ti.func
 def rhs_3dof_lanes_substeps(X: ti.template(), p: ti.template()):
-    """:func:`rhs_3dof_lanes` for the sub-step RK4 step (same bits): sincos's quadrant decisions
-    as equality tests, the axles' magic formulas stacked only where the step loop appended the
-    frozen sides (the kernel with the switch landing); measured in benchmarks/README.md."""
-    return rhs_3dof_lanes(X, p, True, ti.static(p.n > N_PARAMS))
+    """:func:`rhs_3dof_lanes` for the sub-step RK4 step (same bits): in the kernel with the switch
+    landing (the step loop appended the frozen sides) sincos's quadrant decisions as equality
+    tests and the axles' magic formulas stacked; in the plain kernel, with AVX-512, equality tests
+    and one call per axle, else the fixed step's form; measured in benchmarks/README.md."""
+    landing = ti.static(p.n > N_PARAMS)
+    apart = ti.static(_APART_IN_PLAIN_KERNEL and not landing)
+    return rhs_3dof_lanes(X, p, ti.static(landing or apart), ti.static(not apart))
 
 
 @ti.func
