@@ -277,6 +277,7 @@ def test_the_finer_setting_divides_the_sub_step_bounds():
     st = fine["method"]
     assert fine["dt"] == 0.0025 and st.name == "exp-midpoint"
     assert st.h_max == EXPM.h_max / 4 and st.h_slow == EXPM.h_slow / 4 and st.z_max == EXPM.z_max / 4
+    assert st.h_seed_min == EXPM.h_seed_min / 4
     assert st.tol == EXPM.tol / 64  # the local error is O(h^3)
     assert st.max_substeps == 4 * EXPM.max_substeps
 
@@ -309,3 +310,43 @@ def test_error_control_shortens_steps_and_the_error_follows_the_tolerance():
         steps.append(n.sum())
     assert steps[0] == 2 * 100 and steps[0] < steps[1] < steps[2], steps
     assert errs[0] > errs[1] > errs[2] and errs[2] <= errs[0] / 10, errs
+
+
+def test_zero_error_weights_are_no_error_control():
+    """Weights 0 on every state take the error estimate out of the norm: the same states and
+    sub-steps, bit for bit, as no tolerance at all (every first trial accepted)."""
+    x0 = np.array([[-3.0, 2.0, 20.0], [1.0, 1.0, 1.0]])
+    x_free, n_free = state_after(LORENZ, x0, LORENZ_P, dataclasses.replace(EXPM, tol=np.inf), 1.0)
+    zero = dataclasses.replace(EXPM, tol=1e-8, error_weights=(0.0, 0.0, 0.0))
+    x_zero, n_zero = state_after(LORENZ, x0, LORENZ_P, zero, 1.0)
+    assert np.array_equal(n_free, n_zero) and np.array_equal(x_free, x_zero)
+    one = dataclasses.replace(EXPM, tol=1e-8, error_weights=(0.0, 0.0, 1.0))
+    _, n_one = state_after(LORENZ, x0, LORENZ_P, one, 1.0)
+    assert n_one.sum() > n_zero.sum()  # z's error alone shortens steps
+    with pytest.raises(ValueError, match="error_weights"):
+        dataclasses.replace(EXPM, error_weights=(1.0, 1.0)).weights(LORENZ)
+
+
+def test_the_5dof_model_leaves_its_wheel_speeds_out_of_the_error_norm():
+    """The model's weights are the stepper's default: body states 1, wheel speeds 0."""
+    model = VEHICLE_MODELS[5]
+    assert model.state_names[3:] == ("wf", "wr")
+    assert EXPM.weights(model) == (1.0, 1.0, 1.0, 0.0, 0.0)
+    assert EXPM.weights(LORENZ) == (1.0, 1.0, 1.0)
+    assert EXPM.model_record(model) == {"error_weights_used": [1.0, 1.0, 1.0, 0.0, 0.0]}
+
+
+def test_the_first_trial_bound_keeps_the_accuracy_of_the_controlled_step():
+    """Lorenz over 1 s at tol 1e-8: first trials bounded by twice the previous sub-step (the
+    default) against unbounded ones (each sub-step first tries the whole remaining output step):
+    about the same sub-steps and the same distance to a 100x finer run (both within 2x of each
+    other), so the bound saves rejected trials, not accuracy."""
+    x0 = np.array([[-3.0, 2.0, 20.0], [1.0, 1.0, 1.0]])
+    ref, _ = state_after(LORENZ, x0, LORENZ_P, dataclasses.replace(EXPM, tol=np.inf, h_max=1e-4), 1.0)
+    out = {}
+    for growth in (2.0, np.inf):
+        x, n = state_after(LORENZ, x0, LORENZ_P, dataclasses.replace(EXPM, growth=growth), 1.0)
+        out[growth] = (np.abs(x - ref).max(), n.sum())
+    (e2, n2), (einf, ninf) = out[2.0], out[np.inf]
+    assert np.isfinite(e2) and e2 <= 2.0 * einf and einf <= 2.0 * e2, out
+    assert 0.8 * ninf <= n2 <= 1.25 * ninf, out

@@ -113,7 +113,7 @@ def build_sub_steps(step: Any, n: int, W: int, frame: bool, vi: int, kinks: bool
             if ti.static(switched):
                 if rf.sum() > 0:
                     h_arg = ti.select(rf, trial_length(sa, sb, sfa, sfb), h_arg)
-            X1, Q1, dtr, h, rq, kinked = step(X, Qm, Pe, h_arg, C, aux)
+            X1, Q1, dtr, h, rq, kinked = step(X, Qm, Pe, h_arg, C, aux, hprev)
             commit = active
             kact = active
             if ti.static(switched):

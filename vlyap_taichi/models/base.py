@@ -73,6 +73,10 @@ class Model:
     #: the sub-stepped method's spectral bound is at least this [1/s] for the model (5-DOF: 400, so
     #: sub-steps of <= 1.25 ms through spins whose saturated tyres hide their fast dynamics from rho)
     rho_min: float = 0.0
+    #: per-state weights of an error-controlled stepper's local error norm (``exp-midpoint``; None:
+    #: every state 1). 5-DOF: the wheel speeds 0, the body states 1 (measured in README, "Choosing
+    #: the method": the same accuracy against the tight reference with 10 % fewer sub-steps)
+    error_weights: tuple[float, ...] | None = None
     description: str = ""
     reference: str = ""
     #: the CLI's ``--dof`` value (vehicle models)

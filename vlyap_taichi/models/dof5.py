@@ -121,6 +121,9 @@ MODEL = Model(
     speed_index=2,
     zmax_factor=0.5,
     rho_min=400.0,
+    # the wheel speeds out of exp-midpoint's error norm: their stiff modes are taken exactly by the
+    # exponential, and what their errors do to the slip ratios the body states' estimate sees
+    error_weights=(1.0, 1.0, 1.0, 0.0, 0.0),
     description="5-DOF single-track (lateral, yaw, longitudinal, front and rear wheel spin)",
     dof=5,
     complete=complete_with_wheels,

@@ -22,13 +22,16 @@ Sub-steps: h = t_rem / ceil(t_rem / limit) (equal sub-steps that land on the end
 step) with limit = ``h_max``, at most ``z_max`` / rho (rho the energy-scaled spectral bound of
 :mod:`.rk4_rho`; only cars nearly at rest reach it, 60 measured as accurate as 30), and at most
 ``h_slow`` while the car heads for vx = 0 (|vx| < ``v_slow`` [m/s] and |vx| < ``t_cross`` [s] *
-|dvx/dt|: the sgn factors of eq. 7 make f jump at vx = 0); where the local error estimate
-exceeds ``tol`` the step is shortened (equal sub-steps again) and the midpoint predicted anew, at
-most ``max_trials`` predictions per sub-step. The estimate is the defect of the linearisation at
-the step's start, r = f(x) - f(xm) - J(xm)(x - xm) = h^2 f''[f, f] / 8 + ..., times h / 3 (the
-step's error is h^3 f''[f, f] / 24 to leading order), damped by 1 + h max(0, -J_ii) / 2 along the
-stiff diagonal modes, in the norm max_i |e_i| / (1 + |x_i|). The engine renormalises after every
-sub-step and lands sub-steps on the model's kinks.
+|dvx/dt|: the sgn factors of eq. 7 make f jump at vx = 0), and at most ``growth`` times the
+lane's previous sub-step (at least ``h_seed_min``: after a shortened sub-step the next one does
+not first try the whole remaining time); where the local error estimate exceeds ``tol`` the step
+is shortened (equal sub-steps again) and the midpoint predicted anew, at most ``max_trials``
+predictions per sub-step. The estimate is the defect of the linearisation at the step's start,
+r = f(x) - f(xm) - J(xm)(x - xm) = h^2 f''[f, f] / 8 + ..., times h / 3 (the step's error is
+h^3 f''[f, f] / 24 to leading order), damped by 1 + h max(0, -J_ii) / 2 along the stiff diagonal
+modes, in the norm max_i w_i |e_i| / (1 + |x_i|) with the model's per-state weights
+(``Model.error_weights``: the 5-DOF model leaves its wheel speeds out). The engine renormalises
+after every sub-step and lands sub-steps on the model's kinks.
 """
 
 import dataclasses
@@ -48,16 +51,17 @@ from .rk4_rho import RK4Rho, make_spectral_bound
 @dataclass(frozen=True)
 class ExpMidpoint(Stepper):
     """Exponential midpoint (local linearisation at the predicted midpoint) for state and frame,
-    sub-steps <= h_max, h rho <= z_max, <= h_slow near vx = 0, local error <= tol, landing on the
-    model's kinks; Gram-Schmidt every sub-step."""
+    sub-steps <= h_max, h rho <= z_max, <= h_slow near vx = 0, first trials <= growth x the last
+    sub-step, local error <= tol, landing on the model's kinks; Gram-Schmidt every sub-step."""
 
     name = "exp-midpoint"
     description = (
         "exponential midpoint: state and frame along the flow of the linearisation at the predicted "
         "midpoint xm (x + h phi1(hJ)(f - J(xm - x)), e^{hJ} Q by scaling and squaring, J = J(xm)); "
         "sub-steps h <= min(dt, h_max), h <= h_slow while |vx| < v_slow and |vx| < t_cross |dvx/dt|, "
-        "h rho <= z_max, shortened where the local error estimate (the linearisation's defect) exceeds "
-        "tol, landing on the model's kinks; Gram-Schmidt every sub-step"
+        "h rho <= z_max, first trials <= growth x the previous sub-step, shortened where the local error "
+        "estimate (the linearisation's defect, weighted per state) exceeds tol, landing on the model's "
+        "kinks; Gram-Schmidt every sub-step"
     )
     substeps = True
     z_resolved = float("inf")
@@ -76,21 +80,40 @@ class ExpMidpoint(Stepper):
     expm_theta: float = 1.0
     max_substeps: int = 200_000
     kink_bisections: int = 12
+    #: a sub-step's first trial is at most ``growth`` times the lane's previous sub-step, and at
+    #: least ``h_seed_min`` [s] (inf: the bounds alone; below 2, equal sub-steps can stay at half
+    #: the output step for good)
+    growth: float = 2.0
+    h_seed_min: float = 0.001
+    #: per-state weights of the local error norm (None: the model's ``error_weights``, else all 1)
+    error_weights: tuple[float, ...] | None = None
 
     def limits(self) -> tuple[int, int]:
         return (self.max_substeps, self.kink_bisections)
 
+    def weights(self, model: Any) -> tuple[float, ...]:
+        """The local error norm's weight per state."""
+        w = self.error_weights if self.error_weights is not None else model.error_weights
+        w = (1.0,) * model.n if w is None else tuple(float(v) for v in w)
+        if len(w) != model.n:
+            raise ValueError(f"error_weights: {len(w)} values for the {model.n} states of the {model.name} model")
+        return w
+
     def constants(self, model: Any) -> tuple[float, ...]:
         return (self.h_max, self.h_slow, self.v_slow, self.t_cross, self.z_max, self.tol, self.expm_theta,
-                float(self.max_trials))  # fmt: skip
+                float(self.max_trials), self.growth, self.h_seed_min) + self.weights(model)  # fmt: skip
+
+    def model_record(self, model: Any) -> dict[str, Any]:
+        return {"error_weights_used": list(self.weights(model))}
 
     def refined(self, factor: float = 4.0) -> "ExpMidpoint":
-        """h_max, h_slow and z_max / factor, tol / factor^3 (the local error is O(h^3)) and factor
-        times the sub-step limit."""
+        """h_max, h_slow, h_seed_min and z_max / factor, tol / factor^3 (the local error is O(h^3))
+        and factor times the sub-step limit."""
         return dataclasses.replace(
             self,
             h_max=self.h_max / factor,
             h_slow=self.h_slow / factor,
+            h_seed_min=self.h_seed_min / factor,
             z_max=self.z_max / factor,
             tol=self.tol / factor**3,
             max_substeps=self.max_substeps * int(factor),
@@ -119,9 +142,9 @@ class ExpMidpoint(Stepper):
 
         @ti.func
         def choose(X: ti.template(), F: ti.template(), JJ: ti.template(), h: ti.template(), C: ti.template(),
-                   Sc: ti.template()):  # fmt: skip
-            """Each lane's sub-step [s] within its remaining time h; C = (h_max, h_slow, v_slow,
-            t_cross, z_max)."""
+                   Sc: ti.template(), h_prev: ti.template()):  # fmt: skip
+            """Each lane's first trial sub-step [s] within its remaining time h; C = (h_max, h_slow,
+            v_slow, t_cross, z_max, ..., growth, h_seed_min); h_prev the lane's previous sub-step."""
             h_max, h_slow, v_slow, t_cross, z_max = C[0], C[1], C[2], C[3], C[4]
             rho = bound(JJ, Sc)
             lim = ti.select(rho * h_max > z_max, z_max / rho, h_max)
@@ -129,6 +152,10 @@ class ExpMidpoint(Stepper):
                 av = ti.abs(X[vi, :])
                 slow = (av < v_slow) & (av < t_cross * ti.abs(F[vi, :]))
                 lim = ti.select(slow & (h_slow < h_max), h_slow, lim)
+            # at most growth x the previous sub-step: where the error control shortened the last
+            # one, the first trial is not the whole remaining time again (one rejection per sub-step)
+            seed = ti.max(C[8] * h_prev, C[9])
+            lim = ti.select(h_prev > 0.0, ti.min(lim, seed), lim)
             return equal_steps(h, lim)
 
         @ti.func
@@ -182,23 +209,22 @@ class ExpMidpoint(Stepper):
 
         @ti.func
         def local_error(X: ti.template(), F0: ti.template(), Xm: ti.template(), F: ti.template(),
-                        JJ: ti.template(), hh: ti.template()):  # fmt: skip
+                        JJ: ti.template(), hh: ti.template(), C: ti.template()):  # fmt: skip
             """The step's estimated local error in units of the tolerance's scale (W,): r = f(x) - f(xm)
             - J(xm)(x - xm), the defect of the linearisation at the step's start (h^2 f''[f, f] / 8
             to leading order), times h / 3 (the step's error is h^3 f''[f, f] / 24), each component
             divided by 1 + h max(0, -J_ii) / 2 as the flow damps it along a stiff diagonal mode (the
-            wheel spins); max_i |e_i| / (1 + |x_i|)."""
+            wheel spins); max_i w_i |e_i| / (1 + |x_i|), w = C[10:10 + n] the states' weights."""
             r = F0 - F - matvec(JJ, axpy_rows(X, -1.0, Xm))
             err = ti.Vector.zero(ti.f64, W)
             for i in ti.static(range(n)):
                 damp = 1.0 + 0.5 * hh * ti.max(-JJ[i * n + i, :], 0.0)
-                err = ti.max(err, ti.abs(r[i, :]) * (hh / 3.0) / (damp * (1.0 + ti.abs(X[i, :]))))
+                err = ti.max(err, C[10 + i] * ti.abs(r[i, :]) * (hh / 3.0) / (damp * (1.0 + ti.abs(X[i, :]))))
             return err
 
         @ti.func
-        def exp_midpoint_step(
-            X: ti.template(), Q: ti.template(), P: ti.template(), h: ti.template(), C: ti.template(), aux: ti.template()
-        ):
+        def exp_midpoint_step(X: ti.template(), Q: ti.template(), P: ti.template(), h: ti.template(),
+                              C: ti.template(), aux: ti.template(), h_prev: ti.template()):  # fmt: skip
             """One sub-step [s]: xm = x + (I - hJ/2)^-1 h f / 2, then with J = J(xm), x1 = x + h phi1(hJ)
             (f(xm) - J (xm - x)) and Q1 = e^{hJ} Q. The step h is the bounds' (``choose``) or, where the
             local error estimate exceeds ``tol``, shortened (h (0.9 / err)^(1/3) within [0.2 h, 0.9 h],
@@ -222,9 +248,9 @@ class ExpMidpoint(Stepper):
                 F, JJ = rhs(Xs, P)  # a lane whose step is accepted keeps xm: the same f, J again
                 if it == 0:
                     F0 = F
-                    hh = choose(X, F, JJ, h, C, aux)
+                    hh = choose(X, F, JJ, h, C, aux, h_prev)
                 else:
-                    err = local_error(X, F0, Xs, F, JJ, hh) / tol
+                    err = local_error(X, F0, Xs, F, JJ, hh, C) / tol
                     acc = (err <= 1.0) | (it >= trials)
                     pend = pend & (acc == 0)
                     if pend.sum() == 0:  # every lane accepted: one exponential for all of them
