@@ -91,7 +91,11 @@ def test_every_field_is_in_the_record_and_changes_it(name):
     for f in dataclasses.fields(stepper):
         assert f.name in rec, f.name
         value = getattr(stepper, f.name)
-        other = dataclasses.replace(stepper, **{f.name: value * 2 if value else type(value)(1)})
+        if value is None:  # an optional override (exp-midpoint's error_weights): any value
+            new = (1.0,)
+        else:
+            new = value * 2 if value else type(value)(1)
+        other = dataclasses.replace(stepper, **{f.name: new})
         assert other.record() != rec, f.name
 
 

@@ -98,7 +98,7 @@ def build_fixed_steps(step: Any, n: int, W: int, frame: bool, vi: int, sw: dict[
                 h_arg = ti.Vector([dt for _ in ti.static(range(W))], ti.f64)
                 if pend.sum() > 0:
                     h_arg = ti.select(loc, trial_length(sa, sb, sfa, sfb), ti.select(rem, hs, h_arg))
-                X1, Q1, dtr, h, _rq, _k = step(X, Qm, Pe, h_arg, C, aux, dt)
+                X1, Q1, dtr, h, _rq, _k = step(X, Qm, Pe, h_arg, C, aux)
                 kn = first_crossing(X, X1, Pe, rem)
                 xv = ti.Vector.zero(ti.f64, W)  # the speed at the step's start
                 if ti.static(vi >= 0):
@@ -173,7 +173,7 @@ def build_fixed_steps(step: Any, n: int, W: int, frame: bool, vi: int, sw: dict[
                 active = alive & (sl < nsteps)
         else:
             for s in range(nsteps):
-                X1, Q1, dtr, _h, _rq, _k = step(X, Qm, Pe, dt, C, aux, dt)
+                X1, Q1, dtr, _h, _rq, _k = step(X, Qm, Pe, dt, C, aux)
                 ok = alive
                 clear_nonfinite_states(ok, X1, big)
                 if ti.static(frame):

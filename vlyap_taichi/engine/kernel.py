@@ -99,7 +99,7 @@ def build_advance(model: Any, stepper: Any, W: int, frame: bool = True, switches
     sw = make_switching(model, W, frame) if switched else {}
     extend = sw.get("extend", no_switches)
     if substeps:
-        drive = build_sub_steps(step, n, W, frame, vi, kinks, sw)
+        drive = build_sub_steps(step, n, W, frame, vi, kinks, sw, bool(getattr(stepper, "previous_step", False)))
     else:
         drive = build_fixed_steps(step, n, W, frame, vi, sw)
     B_ACC = block(n, F_ACC)

@@ -35,11 +35,23 @@ from .lanes import gather_col, gather_cols, gram_schmidt, select_rows
 from .switches import SWITCH_ITERS
 
 
-def build_sub_steps(step: Any, n: int, W: int, frame: bool, vi: int, kinks: bool, sw: dict[str, Any]) -> Any:
+def build_sub_steps(
+    step: Any, n: int, W: int, frame: bool, vi: int, kinks: bool, sw: dict[str, Any], previous: bool = False
+) -> Any:
     """The lane ``ti.func`` that advances a thread's lanes to output step ``target`` on sub-steps
     in place: ``step`` the stepper's lane step, ``vi`` the model's speed row (-1 none), ``kinks``
-    the kink landing compiled in, ``sw`` the switch landing's pieces (empty: none)."""
+    the kink landing compiled in, ``sw`` the switch landing's pieces (empty: none), ``previous``
+    the step takes each lane's previous sub-step as its seventh argument."""
     switched = bool(sw)
+    take_step = step
+    if not previous:
+
+        @ti.func
+        def take_step(X: ti.template(), Q: ti.template(), P: ti.template(), h: ti.template(), C: ti.template(),
+                      aux: ti.template(), h_prev: ti.template()):  # fmt: skip
+            """The stepper's step, which does not take the previous sub-step."""
+            return step(X, Q, P, h, C, aux)
+
     first_crossing, jump = sw.get("first_crossing"), sw.get("jump")
     bracket, take_trial, trial_length = sw.get("bracket"), sw.get("take_trial"), sw.get("trial_length")
     B_GS, B_ZC = block(n, F_GS), block(n, F_ZCOL)
@@ -113,7 +125,7 @@ def build_sub_steps(step: Any, n: int, W: int, frame: bool, vi: int, kinks: bool
             if ti.static(switched):
                 if rf.sum() > 0:
                     h_arg = ti.select(rf, trial_length(sa, sb, sfa, sfb), h_arg)
-            X1, Q1, dtr, h, rq, kinked = step(X, Qm, Pe, h_arg, C, aux, hprev)
+            X1, Q1, dtr, h, rq, kinked = take_step(X, Qm, Pe, h_arg, C, aux, hprev)
             commit = active
             kact = active
             if ti.static(switched):

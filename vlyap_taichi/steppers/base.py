@@ -37,6 +37,9 @@ class Stepper:
 
     # -- what the engine asks -------------------------------------------------------------------
 
+    #: the step takes each lane's previous sub-step as a seventh argument (``substeps`` only)
+    previous_step = False
+
     @property
     def adaptive(self) -> bool:
         """Whether the stepper chooses its own sub-steps within an output step."""
@@ -56,11 +59,12 @@ class Stepper:
         return {}
 
     def build(self, model: Any, W: int, frame: bool, kinks: bool) -> Callable[..., Any]:
-        """The lane step ``ti.func`` ``step(X, Q, P, h, C, aux, h_prev) -> (X1, Q1, trace_integral,
-        h_used, rq, kinked)`` for ``model`` with W lanes: X (n, W), Q (n*n, W), P (n_params, W), h the
+        """The lane step ``ti.func`` ``step(X, Q, P, h, C, aux) -> (X1, Q1, trace_integral, h_used,
+        rq, kinked)`` for ``model`` with W lanes: X (n, W), Q (n*n, W), P (n_params, W), h the
         output step dt [s] (scalar) or, with ``substeps``, each lane's remaining time (W,), C the
-        :meth:`constants` as a vector, ``aux`` what :meth:`build_prepare` returned, ``h_prev`` each
-        lane's previous sub-step [s] (0 before its first; ``substeps`` only). ``rq`` (n, W)
+        :meth:`constants` as a vector, ``aux`` what :meth:`build_prepare` returned; a ``substeps``
+        stepper whose ``previous_step`` is True takes a seventh argument ``h_prev``, each lane's
+        previous sub-step [s] (0 before its first). ``rq`` (n, W)
         are the start frame's Rayleigh quotients q_j^T J q_j (substeps only), ``kinked`` (W,) is 1
         where a stage state or the end left the start's branch of the model's kinks (``kinks``
         only). With ``frame`` False the tangent frame is neither read nor advanced."""

@@ -64,6 +64,7 @@ class ExpMidpoint(Stepper):
         "kinks; Gram-Schmidt every sub-step"
     )
     substeps = True
+    previous_step = True
     z_resolved = float("inf")
 
     h_max: float = 0.01

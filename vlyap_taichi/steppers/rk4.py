@@ -37,10 +37,10 @@ def make_rk4_lanes(
     tangent = tangent_product if frame else no_tangent
 
     @ti.func
-    def rk4_step(X: ti.template(), Q: ti.template(), P: ti.template(), h: ti.template(), C: ti.template(),
-                 aux: ti.template(), h_prev: ti.template()):  # fmt: skip
-        """One RK4 step [s] of x' = f(x) (and Q' = J(x) Q) for W lanes; four (f, J) evaluations
-        (``h_prev`` unused)."""
+    def rk4_step(
+        X: ti.template(), Q: ti.template(), P: ti.template(), h: ti.template(), C: ti.template(), aux: ti.template()
+    ):
+        """One RK4 step [s] of x' = f(x) (and Q' = J(x) Q) for W lanes; four (f, J) evaluations."""
         Xs = X
         Qs = Q
         dX = ti.Matrix.zero(ti.f64, n, W)
