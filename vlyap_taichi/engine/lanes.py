@@ -11,11 +11,11 @@ import functools
 import taichi as ti
 
 #: points per thread, per state dimension, by the doubles in one vector register of the CPU
-#: (:func:`vector_doubles`; measured in benchmarks/README.md): 8 with AVX-512; with AVX2 8 for
-#: the 2-DOF model (two registers per quantity: 1.43x faster than 4 on the paper grid, two
-#: threads) and 4 for the 3- and 5-DOF models (8: 3-DOF the same, 5-DOF 1.38x slower). Other
-#: widths: :data:`LANES`, at most one register.
-LANES_BY_WIDTH = {8: {2: 8, 3: 8, 5: 4}, 4: {2: 8, 3: 4, 5: 4}}
+#: (:func:`vector_doubles`; measured in benchmarks/README.md): 8 with AVX-512; with AVX2 too, two
+#: registers per quantity, for the 2- and 3-DOF models (paper grid, two threads: 2-DOF fixed RK4
+#: 1.43x faster than 4 lanes, 3-DOF fixed 1.0-1.02x and its `rk4-rho` 1.07x), 4 for the 5-DOF
+#: model (8: 1.38x slower). Other widths: :data:`LANES`, at most one register.
+LANES_BY_WIDTH = {8: {2: 8, 3: 8, 5: 4}, 4: {2: 8, 3: 8, 5: 4}}
 LANES = LANES_BY_WIDTH[8]
 DEFAULT_LANES = 4
 
