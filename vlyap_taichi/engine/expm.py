@@ -18,16 +18,13 @@ one exponential gives e^A and phi1(A) b, kept in affine form (the zero last row 
 the scaled phi1 is evaluated on the same powers (b, Bb, B^2 b, B^3 b and two products with B^4).
 """
 
-import functools
 import math
-import operator
-import warnings
 from collections.abc import Callable
 from typing import Any
 
 import taichi as ti
 
-from .lanes import select_rows
+from .lanes import fold, select_rows, tangent_product
 
 #: the default bound on alpha / 2^s: there the degree-12 Taylor remainder is below 2e-14
 THETA = 0.5
@@ -36,31 +33,6 @@ DEGREE = 12
 #: 1 / k!, k = 0..DEGREE
 INV_FACT = tuple(1.0 / math.factorial(k) for k in range(DEGREE + 1))
 LN2 = math.log(2.0)
-
-
-# fold is called from ti.funcs on purpose (a plain Python function, evaluated at trace time)
-warnings.filterwarnings("ignore", message='.*Calling non-taichi function "fold"', category=SyntaxWarning)
-
-
-def fold(terms: list[Any]) -> Any:
-    """The sum of a list of lane expressions, left to right, as one expression: plain Python at
-    trace time, so no Taichi variable is declared per partial sum (the order of ``lane_sum``, the
-    same bits; the kernel's cold compile grows with its variable declarations)."""
-    return functools.reduce(operator.add, terms)
-
-
-@ti.func
-def product(A: ti.template(), B: ti.template()):
-    """A B lane by lane: (n*n, W) x (n*n, W) -> (n*n, W), each entry summed as ``tangent_product``
-    sums it."""
-    n = ti.static(round(A.n**0.5))
-    return ti.Matrix.rows(
-        [
-            fold([A[a * n + c, :] * B[c * n + b, :] for c in ti.static(range(n))])
-            for a in ti.static(range(n))
-            for b in ti.static(range(n))
-        ]
-    )
 
 
 @ti.func
@@ -107,7 +79,7 @@ def make_expm(n: int, W: int, with_vector: bool) -> Callable[..., Any]:
         acc = block(B, B2, B3, [INV_FACT[8 + i] for i in ti.static(range(4))]) + INV_FACT[12] * B4
         for it in range(2):  # blocks P1 (it 0) and P0 (it 1)
             c = [ti.select(it == 0, INV_FACT[4 + i], INV_FACT[i]) for i in ti.static(range(4))]
-            acc = block(B, B2, B3, c) + product(B4, acc)
+            acc = block(B, B2, B3, c) + tangent_product(B4, acc)
         return acc
 
     @ti.func
@@ -130,9 +102,9 @@ def make_expm(n: int, W: int, with_vector: bool) -> Callable[..., Any]:
     def expm(A: ti.template(), b: ti.template(), theta: ti.template()):
         """e^A and phi1(A) b per lane by scaling and squaring (Higham 2005), s from
         alpha = max(||A^3||^(1/3), ||A^4||^(1/4)) (Al-Mohy & Higham 2009)."""
-        A2 = product(A, A)
-        A3 = product(A2, A)
-        A4 = product(A2, A2)
+        A2 = tangent_product(A, A)
+        A3 = tangent_product(A2, A)
+        A4 = tangent_product(A2, A2)
         # log2(alpha / theta), alpha = max(||A^3||^(1/3), ||A^4||^(1/4)) (logs, not powers: cheaper)
         la = ti.max(ti.log(ti.max(one_norm(A3), 1e-300)) / 3.0, ti.log(ti.max(one_norm(A4), 1e-300)) / 4.0)
         s = ti.max(ti.ceil((la - ti.log(theta)) / LN2), 0.0)
@@ -154,7 +126,7 @@ def make_expm(n: int, W: int, with_vector: bool) -> Callable[..., Any]:
             due = k < si
             if ti.static(with_vector):
                 v = select_rows(due, matvec(E, v) + v, v)  # [[E, v], [0, 1]]^2 = [[E^2, E v + v], [0, 1]]
-            E = select_rows(due, product(E, E), E)
+            E = select_rows(due, tangent_product(E, E), E)
         return E, v
 
     return expm

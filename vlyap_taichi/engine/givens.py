@@ -17,7 +17,7 @@ from typing import Any
 
 import taichi as ti
 
-from .expm import fold, product
+from .lanes import fold, tangent_product
 
 #: the smallest diagonal entry of R kept: the square of a smaller one underflows in the engine's Gram-Schmidt
 #: (a zero norm fails the point); one step contracts that far only where h lambda < -345
@@ -42,7 +42,7 @@ def make_frame_step(n: int, W: int) -> Callable[..., Any]:
     @ti.func
     def frame_coordinates(JJ: ti.template(), Q: ti.template()):
         """B = Q^T J Q [1/s] per lane: the Jacobian in the frame's orthonormal coordinates."""
-        return transpose_product(Q, product(JJ, Q))
+        return transpose_product(Q, tangent_product(JJ, Q))
 
     @ti.func
     def frame_step(Q: ti.template(), M: ti.template(), htr: ti.template()):

@@ -7,6 +7,9 @@ hide the latency of divisions and polynomials. W = 1 is the one-point kernel.
 """
 
 import functools
+import operator
+import warnings
+from typing import Any
 
 import taichi as ti
 
@@ -44,6 +47,17 @@ def lanes_for(n: int) -> int:
     if vd in LANES_BY_WIDTH:
         return LANES_BY_WIDTH[vd].get(n, min(DEFAULT_LANES, vd))
     return min(LANES.get(n, DEFAULT_LANES), vd)
+
+
+# fold is called from ti.funcs on purpose (a plain Python function, evaluated at trace time)
+warnings.filterwarnings("ignore", message='.*Calling non-taichi function "fold"', category=SyntaxWarning)
+
+
+def fold(terms: list[Any]) -> Any:
+    """The sum of a list of lane expressions, left to right, as one expression: plain Python at
+    trace time, so no Taichi variable is declared per partial sum (the order of :func:`lane_sum`,
+    the same bits; a kernel's cold compile grows with its variable declarations)."""
+    return functools.reduce(operator.add, terms)
 
 
 @ti.func
@@ -86,7 +100,7 @@ def tangent_product(JJ: ti.template(), Qs: ti.template()):
     n = ti.static(round(JJ.n**0.5))
     return ti.Matrix.rows(
         [
-            lane_sum([JJ[a * n + c, :] * Qs[c * n + b, :] for c in ti.static(range(n))])
+            fold([JJ[a * n + c, :] * Qs[c * n + b, :] for c in ti.static(range(n))])
             for a in ti.static(range(n))
             for b in ti.static(range(n))
         ]

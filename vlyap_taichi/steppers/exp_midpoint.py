@@ -41,9 +41,9 @@ from typing import Any
 
 import taichi as ti
 
-from ..engine.expm import fold, make_expm, matvec
+from ..engine.expm import make_expm, matvec
 from ..engine.givens import make_frame_step
-from ..engine.lanes import axpy_rows, select_rows
+from ..engine.lanes import axpy_rows, fold, select_rows
 from .base import Stepper
 from .rk4_rho import RK4Rho, make_spectral_bound
 
