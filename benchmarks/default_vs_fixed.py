@@ -1,4 +1,5 @@
-"""Cost of the default method (``rk4-rho``), or of any other (``--method``), against fixed-step RK4
+"""Cost of each model's default method (``rk4-rho`` for the 2-/3-DOF models, ``exp-midpoint`` at its
+20 ms output step for the 5-DOF model), or of any other (``--method``), against fixed-step RK4
 (dt 0.01, v_eps 0) on the paper grid or a sub-grid of it (``--grid 21x13``).
 
     python benchmarks/default_vs_fixed.py                        # 2- and 3-DOF, both roads, T = 100 s
@@ -25,7 +26,7 @@ import numpy as np
 
 import vlyap_taichi as vl
 from vlyap_taichi import backend
-from vlyap_taichi.api import DEFAULT_METHOD
+from vlyap_taichi.api import DEFAULT_METHODS, default_method
 from vlyap_taichi.grid import PAPER_GRID, Grid
 
 
@@ -42,6 +43,7 @@ def one_case(dof: int, road: str, grid: Grid, t_end: float, reps: int, methods: 
             times[method].append(r.meta["timings"]["kernel_s"])
             if not fixed:
                 extra[method] = {
+                    "dt": r.meta["dt"],
                     "substeps_over_fixed": float(r["rk4_steps"].sum() / (grid.nvy * grid.nw * round(t_end / 0.01))),
                     "points_substepped": int((r["min_step"] < r.meta["dt"]).sum()),
                     "n_failed": int(r.meta["n_failed"]),
@@ -67,7 +69,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--threads", default="all", help="CPU threads ('all' = every core)")
     ap.add_argument("--json", default=None, help="write the results here")
     ap.add_argument("--smoke", action="store_true", help="tiny grid and horizon: a few seconds")
-    ap.add_argument("--method", default=DEFAULT_METHOD, help="comma list of methods timed against rk4")
+    ap.add_argument("--method", default=None, help="comma list of methods timed against rk4 [default: the model's]")
     ap.add_argument("--grid", default=None, help="NVYxNW: a sub-grid over the paper grid's ranges")
     a = ap.parse_args(argv)
     backend.init("cpu", None if a.threads == "all" else int(a.threads))
@@ -75,12 +77,12 @@ def main(argv: list[str] | None = None) -> int:
     if a.grid:
         nvy, nw = (int(k) for k in a.grid.lower().split("x"))
         grid = Grid(nvy=nvy, nw=nw)
-    methods = a.method.split(",")
     if a.smoke:
         grid, t_end, reps = Grid(nvy=4, nw=3), 1.0, 1
     rows = []
     for spec in a.cases.split(","):
         dof, road = spec.split(":")
+        methods = a.method.split(",") if a.method else [default_method(int(dof))]
         t0 = time.perf_counter()
         row = one_case(int(dof), road, grid, t_end, reps, methods)
         row["wall_s"] = time.perf_counter() - t0
@@ -96,7 +98,7 @@ def main(argv: list[str] | None = None) -> int:
     doc = {
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
         "machine": {"cpu": platform.processor(), "cores": os.cpu_count(), "python": platform.python_version()},
-        "settings": vars(a) | {"grid": [grid.nvy, grid.nw], "default_method": DEFAULT_METHOD, "methods": methods},
+        "settings": vars(a) | {"grid": [grid.nvy, grid.nw], "default_methods": DEFAULT_METHODS},
         "rows": rows,
     }
     if a.json:

@@ -204,7 +204,11 @@ def opt_refine() -> Any:
 opt_t_end = _forms("--t-end", (100.0, "Horizon T [s]."), phase=(20.0, "Length of each trajectory [s]."))
 opt_dt = _forms(
     "--dt",
-    (0.01, "Output step [s]: the RK4 step (rk4) or the largest sub-step (rk4-rho, exp-midpoint); T/dt whole."),
+    (
+        None,
+        "Output step [s]: the RK4 step (rk4) or the largest sub-step (rk4-rho, exp-midpoint); T/dt whole. "
+        "[default: the method's: 0.01, exp-midpoint 0.02]",
+    ),
     phase=(0.01, "Output step [s]; RK4 sub-steps resolve stiff modes as in `vlyap run --method rk4-rho`."),
 )
 
@@ -215,7 +219,7 @@ opt_renorm = _simple(
 
 
 def opt_method() -> Any:
-    from vlyap_taichi.api import DEFAULT_METHOD
+    from vlyap_taichi.api import DEFAULT_METHODS
     from vlyap_taichi.models import VEHICLE_MODELS
     from vlyap_taichi.steppers import STEPPERS
 
@@ -226,7 +230,8 @@ def opt_method() -> Any:
         return f" (zmax: {', '.join(zmax)})" if zmax else ""
 
     methods = "; ".join(f"{name}: {st.description}{used(st)}" for name, st in STEPPERS.items())
-    return typer.Option(DEFAULT_METHOD, "--method", help=f"Integration method. {methods}.")
+    by_dof = ", ".join(f"{dof}-DOF {name}" for dof, name in sorted(DEFAULT_METHODS.items()))
+    return typer.Option(None, "--method", help=f"Integration method. {methods}. [default: by model: {by_dof}]")
 
 
 opt_log_base = _simple("e", "--log-base", help="Logarithm base of the exponents: e (1/s) or 2 (bit/s, eq. 9).")
@@ -308,7 +313,8 @@ _GROUPABLE: dict[str, tuple[Any, Callable[..., Any]]] = {
     "set_": (list[str], opt_set), "vx0": (float, opt_vx0),
     "delta": (float, opt_delta), "v_eps": (float, opt_v_eps), "vy_range": (str, opt_vy_range),
     "w_range": (str, opt_w_range), "nvy": (int, opt_nvy), "nw": (int, opt_nw), "points": (Path | None, opt_points),
-    "t_end": (float, opt_t_end), "dt": (float, opt_dt), "renorm": (int, opt_renorm), "method": (str, opt_method),
+    "t_end": (float, opt_t_end), "dt": (float | None, opt_dt), "renorm": (int, opt_renorm),
+    "method": (str | None, opt_method),
     "log_base": (str, opt_log_base), "initial_frame": (str, opt_initial_frame), "saltation": (bool, opt_saltation),
 }  # fmt: skip
 

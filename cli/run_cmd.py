@@ -92,7 +92,7 @@ def run(
         require("distributed", "--scheduler")
     # what cannot fit is refused before any work: the result in memory, then its file on the disk
     n_held = fine.nvy * fine.nw if refine else n_points
-    plan = api.plan_run(dof, n_held, opts.t_end, opts.dt, sum_only=sum_only)
+    plan = api.plan_run(dof, n_held, opts.t_end, case["dt"], sum_only=sum_only)
     memory.check_disk(out_path, plan.result_bytes)
     init_backend(arch, threads, "run")
 

@@ -84,12 +84,12 @@ def case_settings(case: Options) -> tuple[dict[str, Any], int]:
     vehicle_src, overrides, mp = resolve_params(case)
     api.parse_log_base(case.log_base)
     api.parse_frame(case.initial_frame)
-    api.get_integrator(case.method)
-    api.validate_times(case.t_end, case.dt, case.renorm)
+    integ, dt, _steps = api.method_and_times(case.dof, case.method, case.dt, case.t_end, case.renorm)
     grid, n_points = build_source(case, mp)
     kwargs = dict(
         dof=case.dof, road=case.road, vehicle=vehicle_src, overrides=overrides, vx0=case.vx0, delta=case.delta,
-        v_eps=case.v_eps, grid=grid, points=case.points, t_end=case.t_end, dt=case.dt, renorm=case.renorm,
-        method=case.method, log_base=case.log_base, initial_frame_kind=case.initial_frame, saltation=case.saltation,
+        v_eps=case.v_eps, grid=grid, points=case.points, t_end=case.t_end, dt=dt, renorm=case.renorm,
+        method=integ.name if case.method is None else case.method, log_base=case.log_base,
+        initial_frame_kind=case.initial_frame, saltation=case.saltation,
     )  # fmt: skip
     return kwargs, n_points

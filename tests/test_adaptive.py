@@ -1,4 +1,4 @@
-"""Stiff modes (wheel spin, low speed): the default method (rk4-rho) resolves them; coarse fixed RK4 does not."""
+"""Stiff modes (wheel spin, low speed): rk4-rho (the 2-/3-DOF default) resolves them; coarse fixed RK4 does not."""
 
 import dataclasses
 
@@ -66,7 +66,7 @@ def test_trace_identity_holds_under_the_adaptive_method():
 
 def test_spinning_car_runs_to_completion_and_converges():
     """5-DOF, a large initial yaw rate: the car spins round and ends up travelling backwards."""
-    coarse, fine, summary = converge(dof=5, road="high", points=np.array([[6.0, 1.0]]), t_end=30.0)
+    coarse, fine, summary = converge(dof=5, road="high", points=np.array([[6.0, 1.0]]), t_end=30.0, method=RK4_RHO)
     assert coarse.n_failed == 0 and fine.n_failed == 0
     assert coarse["vx_sign_changes"][0] >= 1 and coarse["final_state"][0, 2] < 0
     assert np.all(np.isfinite(coarse["spectrum"]))
@@ -85,7 +85,7 @@ def test_sub_steps_land_on_the_kinks_of_the_slip_ratio():
     pt = np.array([[-8.5, 0.44]])
     old = dataclasses.replace(RK4_RHO, kink_bisections=0)
     across, _, _ = converge(dof=5, road="low", points=pt, t_end=20.0, method=old)
-    landed, _, _ = converge(dof=5, road="low", points=pt, t_end=20.0)
+    landed, _, _ = converge(dof=5, road="low", points=pt, t_end=20.0, method=RK4_RHO)
     assert across["kink_landings"][0] == 0 and abs(across["d_lle"][0]) > 2e-3
     assert landed["kink_landings"][0] >= 1
     assert abs(landed["d_lle"][0]) <= 1e-3 and landed["d_lsum_rel"][0] <= 1e-4

@@ -413,3 +413,12 @@ def test_sweep_progress_counts_cases():
     bar(1.5, 3)
     bar(3, 3)
     assert "1.50/3 cases" in s.getvalue() and "3.00/3 cases" in s.getvalue()
+
+
+def test_a_horizon_that_is_no_whole_number_of_the_default_step_says_whose_step(tmp_path, capfd):
+    """The 5-DOF default exp-midpoint steps by 20 ms; 0.05 s is refused naming that step, and a
+    sweep over models whose default methods differ must name its method."""
+    out = tmp_path / "r.npz"
+    refused(capfd, ["run", "--dof", "5", "--t-end", "0.05", "--out", str(out)], "the output step of exp-midpoint")
+    refused(capfd, ["sweep", "--dof", "3,5", "--t-end", "1", "--out", str(tmp_path / "s")], "give --method")
+    assert list(tmp_path.iterdir()) == []

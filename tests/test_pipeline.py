@@ -15,7 +15,7 @@ def test_unequal_cases_in_one_launch_equal_their_own_runs():
     cases = [(25.0, 0.0, "high"), (30.0, 0.02, "low")]
     mps = [model_params("sedan", road, delta=delta, vx=vx) for vx, delta, road in cases]
     blocks = [full_states(g.points(), model.n, vx, mp) for g, (vx, _, _), mp in zip(grids, cases, mps, strict=True)]
-    done = run_cases(model, blocks, mps, run_settings(**(RUN_DEFAULTS | {"t_end": 0.3}), snapshot_times=(0.1,)))
+    done = run_cases(model, blocks, mps, run_settings(**(RUN_DEFAULTS | {"t_end": 0.3}), snapshot_times=(0.1,), dofs=3))
     assert done.info["points"] == 10 and len(done.arrays) == 2
     for g, (vx, delta, road), flat, snaps in zip(grids, cases, done.arrays, done.snapshots, strict=True):
         one = compute(dof=3, road=road, vx0=vx, delta=delta, grid=g, t_end=0.3, snapshot_times=(0.1,))

@@ -46,7 +46,7 @@ def test_result_estimate_counts_every_array(dof, sum_only):
     r = compute(dof=dof, grid=Grid(nvy=3, nw=3), t_end=0.5, sum_only=sum_only)
     held = sum(v.nbytes for k, v in r.arrays.items() if k not in ("vy", "w", "snapshot_t")) / 9
     n, k = get_model(dof).n, len(r["snapshot_t"])
-    assert k == n_snapshots(0.5, 0.01)
+    assert k == n_snapshots(0.5, r.meta["dt"])
     est = memory.result_bytes_per_point(n, k, sum_only)
     absent = (8 * n + 8) * k if sum_only else 0  # a sum-only run holds NaN spectra until it drops them
     assert held <= est <= held + memory.RESULT_MARGIN + absent

@@ -24,7 +24,7 @@ def test_record_is_run_meta_and_sweep_settings():
 
 
 def test_every_field_shows_in_the_record():
-    base = run_settings(**(RUN_DEFAULTS | {"t_end": 1.0}))
+    base = run_settings(**(RUN_DEFAULTS | {"t_end": 1.0}), dofs=3)
     models = {3: get_model(3)}
     other = {
         "t_end": 2.0,
@@ -56,4 +56,31 @@ def test_every_field_shows_in_the_record():
 )
 def test_run_settings_refuses(kw, msg):
     with pytest.raises(InputError, match=msg):
-        run_settings(**(RUN_DEFAULTS | kw))
+        run_settings(**(RUN_DEFAULTS | kw), dofs=3)
+
+
+def test_default_method_and_output_step_follow_the_model():
+    """No method given: rk4-rho at 10 ms for the 2-/3-DOF models, exp-midpoint at its own 20 ms
+    output step for the 5-DOF model; a given dt or method wins; a sweep over models whose defaults
+    differ must name its method."""
+    cases = [(2, "rk4-rho", 0.01), (3, "rk4-rho", 0.01), (5, "exp-midpoint", 0.02), ((2, 3), "rk4-rho", 0.01)]
+    for dofs, name, dt in cases:
+        st = run_settings(**(RUN_DEFAULTS | {"t_end": 1.0}), dofs=dofs)
+        assert (st.integrator.name, st.dt, st.steps) == (name, dt, round(1.0 / dt))
+    st = run_settings(**(RUN_DEFAULTS | {"t_end": 1.0, "dt": 0.01}), dofs=5)
+    assert (st.integrator.name, st.dt) == ("exp-midpoint", 0.01)
+    st = run_settings(**(RUN_DEFAULTS | {"t_end": 1.0, "method": "rk4-rho"}), dofs=5)
+    assert (st.integrator.name, st.dt) == ("rk4-rho", 0.01)
+    with pytest.raises(InputError, match="default methods differ .*give --method"):
+        run_settings(**(RUN_DEFAULTS | {"t_end": 1.0}), dofs=(3, 5))
+    with pytest.raises(InputError, match="no method given"):
+        run_settings(**(RUN_DEFAULTS | {"t_end": 1.0}))
+    with pytest.raises(InputError, match=r"not a whole number of steps dt = 0.02 s \(the output step of exp-midpoint"):
+        run_settings(**(RUN_DEFAULTS | {"t_end": 0.05}), dofs=5)
+
+
+def test_a_5dof_run_without_a_method_records_exp_midpoint_at_its_output_step():
+    import numpy as np
+
+    rec = compute(dof=5, points=np.array([[1.0, 0.2]]), t_end=0.04).meta["settings"]
+    assert rec["integrator"] == get_integrator("exp-midpoint").record() and rec["dt"] == 0.02

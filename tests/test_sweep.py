@@ -20,7 +20,7 @@ import vlyap_taichi._version
 import vlyap_taichi.study  # noqa: F401  (the CLI's error path imports it; loaded before a test patches the version it binds)
 from vlyap_taichi import compute
 from vlyap_taichi import sweep as sw
-from vlyap_taichi.api import get_integrator, get_model
+from vlyap_taichi.api import InputError, get_integrator, get_model
 from vlyap_taichi.grid import Grid
 from vlyap_taichi.models import VEHICLE_MODELS
 from vlyap_taichi.sweep import run as sweep_run
@@ -100,13 +100,17 @@ def test_one_launch_equals_separate_runs_bit_for_bit(tmp_path):
 
 def test_mixed_dofs_grouped_and_padded(tmp_path):
     """2- and 5-DOF in one sweep: one launch per DOF; vector arrays padded with NaN."""
-    spec = sw.make_spec(dof="2,5", road="low", vx0=25, delta="0,0.01", grid=TINY, t_end=0.02, dt=0.001)
+    with pytest.raises(InputError, match="default methods differ"):  # rk4-rho and exp-midpoint
+        sw.make_spec(dof="2,5", road="low", vx0=25, delta="0,0.01", grid=TINY, t_end=0.02, dt=0.001)
+    spec = sw.make_spec(
+        dof="2,5", road="low", vx0=25, delta="0,0.01", grid=TINY, t_end=0.02, dt=0.001, method="rk4-rho"
+    )
     assert sw.plan_chunks(spec, range(4), 8) == [[0, 1], [2, 3]]
     ds = sw.run_sweep(spec, tmp_path / "m", chunk_cases=8).dataset
     spec2 = ds["spectrum"][0]  # (dof, road, vx0, delta, vy, w, 5)
     assert np.all(np.isnan(spec2[0, ..., 2:])) and np.all(np.isfinite(spec2[0, ..., :2]))
     assert np.all(np.isfinite(spec2[1]))
-    one = compute(dof=5, road="low", vx0=25, delta=0.01, grid=TINY, t_end=0.02, dt=0.001)
+    one = compute(dof=5, road="low", vx0=25, delta=0.01, grid=TINY, t_end=0.02, dt=0.001, method="rk4-rho")
     assert np.array_equal(ds["spectrum"][0, 1, 0, 0, 1], one["spectrum"])
     assert np.array_equal(ds["x0"][0, 1, 0, 0, 1], one["x0"])  # free-rolling wheels follow delta
 

@@ -123,7 +123,7 @@ def relay_orbit():
     return tau, y0, xs, E
 
 
-@pytest.mark.parametrize("method", ["rk4", "rk4-rho"])
+@pytest.mark.parametrize("method", ["rk4", "rk4-rho", "exp-midpoint"])
 def test_relay_oscillator_floquet_exponents_need_the_saltation_matrix(method):
     tau, y0, xs, E = relay_orbit()
     assert y0 < -B1  # both sides' fields cross x1 = 0 transversally (no sliding)

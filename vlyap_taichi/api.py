@@ -32,13 +32,16 @@ from .result import Result
 from .settings import Settings
 from .steppers import STEPPERS, Stepper
 
-#: Defaults. method "rk4-rho" and v_eps = 0.5 m/s resolve the stiff wheel-spin and low-speed
-#: modes; the paper's procedure is method="rk4", dt=0.01, v_eps=0.
-DEFAULT_METHOD = "rk4-rho"
+#: Defaults. The method by model: "rk4-rho" for the 2- and 3-DOF models, "exp-midpoint" for the
+#: stiff 5-DOF model (its wheel-spin modes at no more than 3x the fixed step's cost); with
+#: v_eps = 0.5 m/s they resolve the stiff wheel-spin and low-speed modes. The output step dt, when
+#: none is given, is the method's (``Stepper.default_dt``: 0.01 s, exp-midpoint 0.02 s). The paper's
+#: procedure is method="rk4", dt=0.01, v_eps=0.
+DEFAULT_METHODS: dict[int, str] = {2: "rk4-rho", 3: "rk4-rho", 5: "exp-midpoint"}
 DEFAULT_V_EPS = 0.5
 DEFAULTS: dict[str, Any] = dict(
     dof=3, road="high", vehicle="sedan", vx0=30.0, delta=0.0, v_eps=DEFAULT_V_EPS,
-    t_end=100.0, dt=0.01, renorm=1, method=DEFAULT_METHOD, log_base="e", initial_frame="identity",
+    t_end=100.0, dt=None, renorm=1, method=None, log_base="e", initial_frame="identity",
     saltation=True,
 )  # fmt: skip
 
@@ -131,6 +134,29 @@ def get_integrator(method: str | Stepper) -> Stepper:
     return STEPPERS[method]
 
 
+def default_method(dofs: int | Sequence[int]) -> str:
+    """The method runs of the ``dofs`` models take when none is given (one for all of them, else a
+    one-line :class:`InputError`)."""
+    ds = [int(dofs)] if isinstance(dofs, int) else [int(d) for d in dofs]
+    for d in ds:
+        get_model(d)  # an unknown DOF is refused here
+    names = sorted({DEFAULT_METHODS[d] for d in ds})
+    if len(names) != 1:
+        raise InputError(
+            "the models' default methods differ ("
+            + ", ".join(f"{d}-DOF {DEFAULT_METHODS[d]}" for d in sorted(set(ds)))
+            + "): give --method for a sweep over them"
+        )
+    return names[0]
+
+
+def resolve_method(dofs: int | Sequence[int], method: str | Stepper | None, dt: float | None) -> tuple[Stepper, float]:
+    """The stepper and output step [s] of a run: ``method`` None the models' default
+    (:func:`default_method`), ``dt`` None the method's own (``Stepper.default_dt``)."""
+    integ = get_integrator(default_method(dofs) if method is None else method)
+    return integ, float(integ.default_dt if dt is None else dt)
+
+
 def validate_times(t_end: float, dt: float, renorm: int) -> int:
     """Check horizon, step and renormalisation interval; returns the number of steps."""
     if not (math.isfinite(t_end) and t_end > 0):
@@ -147,22 +173,40 @@ def validate_times(t_end: float, dt: float, renorm: int) -> int:
         raise InputError(str(exc)) from None
 
 
+def method_and_times(
+    dofs: int | Sequence[int], method: str | Stepper | None, dt: float | None, t_end: float, renorm: int
+) -> tuple[Stepper, float, int]:
+    """:func:`resolve_method` and :func:`validate_times`: the stepper, the output step and the
+    number of steps (a horizon that is no whole number of a defaulted dt says whose dt it is)."""
+    integ, step = resolve_method(dofs, method, dt)
+    try:
+        return integ, step, validate_times(float(t_end), step, int(renorm))
+    except InputError as exc:
+        if dt is not None or "whole number" not in str(exc):
+            raise
+        raise InputError(f"{exc} (the output step of {integ.name}; give --dt for another)") from None
+
+
 def run_settings(
     *,
     t_end: float,
-    dt: float,
+    dt: float | None,
     renorm: int,
-    method: str | Stepper,
+    method: str | Stepper | None,
     log_base: str | float,
     initial_frame: str,
     snapshot_times: Sequence[float] = (),
     sum_only: bool = False,
     saltation: bool = True,
+    dofs: int | Sequence[int] = (),
 ) -> Settings:
     """Check the integration settings (one-line :class:`InputError`) and return them as one
-    :class:`Settings`. Every setting is named by the caller (the defaults: :data:`RUN_DEFAULTS`)."""
-    integ = get_integrator(method)
-    steps = validate_times(float(t_end), float(dt), int(renorm))
+    :class:`Settings`. Every setting is named by the caller (the defaults: :data:`RUN_DEFAULTS`);
+    ``method`` None is the default of the ``dofs`` models and ``dt`` None the method's output step
+    (:func:`resolve_method`)."""
+    if method is None and not (isinstance(dofs, int) or len(dofs)):
+        raise InputError("no method given and no model to take its default from")
+    integ, dt, steps = method_and_times(dofs, method, dt, t_end, renorm)
     base = parse_log_base(log_base)
     frame = parse_frame(initial_frame)
     for t in snapshot_times:
@@ -229,9 +273,9 @@ def compute(
     grid: Grid | None = None,
     points: np.ndarray | str | Path | None = None,
     t_end: float = 100.0,
-    dt: float = 0.01,
+    dt: float | None = None,
     renorm: int = 1,
-    method: str | Stepper = DEFAULT_METHOD,
+    method: str | Stepper | None = None,
     log_base: str | float = "e",
     initial_frame_kind: str = "identity",
     snapshot_times: Sequence[float] = (),
@@ -267,7 +311,7 @@ def compute(
     model = get_model(int(dof))
     settings = run_settings(
         t_end=t_end, dt=dt, renorm=renorm, method=method, log_base=log_base, initial_frame=initial_frame_kind,
-        snapshot_times=snapshot_times, sum_only=sum_only, saltation=saltation,
+        snapshot_times=snapshot_times, sum_only=sum_only, saltation=saltation, dofs=int(dof),
     )  # fmt: skip
     integ, base = settings.integrator, settings.log_base
     check_vx0(int(dof), vx0)
@@ -424,11 +468,11 @@ def converge(*, factor: int = 4, **kwargs: Any) -> tuple[Result, Result, dict[st
     lambda_1 carries an intercept ln(c)/T that depends on how the crossing is sampled, while the
     asymptotic slope converges; ``share_converged_or_asymptotic`` counts those via the slope.
     """
+    integ, dt = resolve_method(int(kwargs.get("dof", DEFAULTS["dof"])), kwargs.get("method"), kwargs.get("dt"))
+    kwargs = dict(kwargs, method=integ, dt=dt)
     coarse = compute(**kwargs)
     fine_kw = dict(kwargs)
-    fine_kw.update(
-        refined_settings(kwargs.get("dt", 0.01), kwargs.get("method", DEFAULT_METHOD), kwargs.get("renorm", 1), factor)
-    )
+    fine_kw.update(refined_settings(dt, integ, kwargs.get("renorm", 1), factor))
     fine = compute(**fine_kw)
     d_lle = fine["lle"] - coarse["lle"]
     with np.errstate(invalid="ignore", divide="ignore"):

@@ -34,6 +34,8 @@ class Stepper:
     #: max |q_j^T J q_j| h <= z_resolved along the run (the step resolves it), else from the
     #: continuous-QR quadrature of the Rayleigh quotients the step returns
     z_resolved: ClassVar[float] = 0.25
+    #: the output step dt [s] a run takes with this method when none is given (``--dt``)
+    default_dt: ClassVar[float] = 0.01
 
     # -- what the engine asks -------------------------------------------------------------------
 

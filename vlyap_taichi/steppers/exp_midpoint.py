@@ -1,5 +1,6 @@
 """An exponential midpoint step (local linearisation at the predicted midpoint) for the state and
-the tangent frame: a stiff-capable method whose exponents are those of the flow.
+the tangent frame: a stiff-capable method whose exponents are those of the flow (the 5-DOF
+model's default method).
 
 Each sub-step h predicts the midpoint xm by a linearly implicit Euler half-step, then takes the
 state and the frame along the exact flow of the linearisation there, y' = f(xm) + J(xm)(y - xm):
@@ -19,8 +20,10 @@ The state and frame steps are one exponential of the augmented matrix in the fra
 leading ones keeps its norm: every exponent comes from the Gram-Schmidt logs.
 
 Sub-steps: h = t_rem / ceil(t_rem / limit) (equal sub-steps that land on the end of the output
-step) with limit = ``h_max``, at most ``z_max`` / rho (rho the energy-scaled spectral bound of
-:mod:`.rk4_rho`; only cars nearly at rest reach it, 60 measured as accurate as 30), and at most
+step) with limit = ``h_max`` (20 ms, as the method's default output step ``default_dt``: where the
+car rolls one sub-step per output step keeps every exponent within 1e-3), at most ``z_max`` / rho
+(rho the energy-scaled spectral bound of :mod:`.rk4_rho`; only cars nearly at rest reach it, 60
+measured as accurate as 30), and at most
 ``h_slow`` while the car heads for vx = 0 (|vx| < ``v_slow`` [m/s] and |vx| < ``t_cross`` [s] *
 |dvx/dt|: the sgn factors of eq. 7 make f jump at vx = 0), and at most ``growth`` times the
 lane's previous sub-step (at least ``h_seed_min``: after a shortened sub-step the next one does
@@ -66,8 +69,11 @@ class ExpMidpoint(Stepper):
     substeps = True
     previous_step = True
     z_resolved = float("inf")
+    #: the step is accurate at 20 ms where the car rolls (the error control shortens it in the
+    #: spins), so the output step is 20 ms too: sub-steps are at most the output step
+    default_dt = 0.02
 
-    h_max: float = 0.01
+    h_max: float = 0.02
     z_max: float = 60.0
     h_slow: float = 0.0025
     v_slow: float = 2.0

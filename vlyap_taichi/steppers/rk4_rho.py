@@ -1,4 +1,4 @@
-"""RK4 with per-lane sub-steps bounded by the spectral radius of J: the default method.
+"""RK4 with per-lane sub-steps bounded by the spectral radius of J: the 2- and 3-DOF default method.
 
 Each lane takes h = t_rem / ceil(t_rem * rho / zmax) where t_rem * rho > zmax (equal sub-steps
 that land on the end of the output step), rho an energy-scaled bound on the spectral radius of J

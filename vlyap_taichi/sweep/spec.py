@@ -188,7 +188,7 @@ def make_spec(
     if rp is not None:  # the bisected list is kept sorted, without repeats
         vx_vals = tuple(sorted(set(vx_vals))) if rp[0] == "vx0" else vx_vals
         d_vals = tuple(sorted(set(d_vals))) if rp[0] == "delta" else d_vals
-    settings = run_settings(**(RUN_DEFAULTS | run))
+    settings = run_settings(**(RUN_DEFAULTS | run), dofs=dofs)
     ov = dict(overrides or {})
     for k, opt in (("delta", "--delta"), ("vx", "--vx0")):
         if k in ov:
