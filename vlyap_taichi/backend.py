@@ -12,6 +12,7 @@ os.environ.setdefault("TI_LOG_LEVEL", "warn")
 import taichi as ti  # noqa: E402
 
 from .engine.lanes import vector_doubles  # noqa: E402
+from .frontend import short_debug_info  # noqa: E402
 
 ARCHS = ("cpu", "cuda", "vulkan", "auto")
 _state: dict[str, object] = {}
@@ -65,6 +66,7 @@ def init(arch: str = "cpu", threads: int | None = None) -> str:
         if threads < 1:
             raise BackendError(f"threads must be >= 1, got {threads}")
         kwargs["cpu_max_num_threads"] = threads
+    short_debug_info()  # a cheaper front end (:mod:`vlyap_taichi.frontend`)
     target = {"cpu": ti.cpu, "cuda": ti.cuda, "vulkan": ti.vulkan, "auto": ti.gpu}[arch]
     with contextlib.redirect_stdout(sys.stderr):  # ti.init prints a banner to stdout
         ti.init(arch=target, **kwargs)
