@@ -3,6 +3,7 @@ sweep's fingerprint is made of, and every field of it shows in the record."""
 
 import dataclasses
 
+import numpy as np
 import pytest
 
 from vlyap_taichi import compute
@@ -80,7 +81,5 @@ def test_default_method_and_output_step_follow_the_model():
 
 
 def test_a_5dof_run_without_a_method_records_exp_midpoint_at_its_output_step():
-    import numpy as np
-
     rec = compute(dof=5, points=np.array([[1.0, 0.2]]), t_end=0.04).meta["settings"]
     assert rec["integrator"] == get_integrator("exp-midpoint").record() and rec["dt"] == 0.02

@@ -48,10 +48,10 @@ def run_settings(name: str, quick: bool) -> dict[str, Any]:
     """The compute() settings of a named run (JSON-ready; ``grid`` as [vy_range, w_range, nvy, nw])."""
     parts = name.split("-")  # e.g. "5dof-low", "5dof-high-paper", "5dof-low-fig3"
     dof, road = int(parts[0][0]), parts[1]
-    method = api.get_integrator(api.default_method(dof))
+    method, dt = api.resolve_method(dof, None, None)
     s: dict[str, Any] = {
         "dof": dof, "road": road, "vehicle": "sedan", "vx0": 30.0, "delta": 0.0, "v_eps": api.DEFAULT_V_EPS,
-        "method": method.name, "dt": method.default_dt, "t_end": QUICK_T[dof] if quick else 100.0, "snapshot_times": [],
+        "method": method.name, "dt": dt, "t_end": QUICK_T[dof] if quick else 100.0, "snapshot_times": [],
     }  # fmt: skip
     grid = QUICK_GRIDS[dof] if quick else PAPER_GRID
     if "paper" in parts:

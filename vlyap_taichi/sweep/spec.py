@@ -172,8 +172,8 @@ def make_spec(
 ) -> SweepSpec:
     """Validate every setting and every case (refusing with a one-line :class:`SweepError` or
     the engine's own errors) and return the :class:`SweepSpec`. ``run`` are the integration
-    settings of :func:`vlyap_taichi.api.run_settings` (``t_end``, ``dt``, ``renorm``, ``method``,
-    ``log_base``, ``initial_frame``; defaults :data:`vlyap_taichi.api.RUN_DEFAULTS`); ``refine``
+    settings of :func:`vlyap_taichi.settings.run_settings` (``t_end``, ``dt``, ``renorm``, ``method``,
+    ``log_base``, ``initial_frame``; defaults :data:`vlyap_taichi.settings.RUN_DEFAULTS`); ``refine``
     refines each case's grid that many levels (:mod:`vlyap_taichi.refine`); ``refine_param``
     ("delta:TOL" or "vx0:TOL") bisects that parameter where the stable area falls to zero
     (:mod:`.critical`)."""
