@@ -27,7 +27,7 @@ def _points(model, road, N, seed):
 def _compare(a, b):
     (a_snap, a_x, a_d, a_gs), (b_snap, b_x, b_d, b_gs) = a, b
     assert np.array_equal(a_snap.status, b_snap.status)
-    for k in ("fail_step", "steps_done", "rk4_steps", "vx_sign_changes", "kink_landings"):
+    for k in ("fail_step", "steps_done", "rk4_steps", "vx_sign_changes", "kink_landings", "rest_steps"):
         assert np.array_equal(a_d[k], b_d[k]), k
     assert np.array_equal(a_d["min_step"], b_d["min_step"])
     assert np.allclose(a_d["min_abs_vx"], b_d["min_abs_vx"], rtol=1e-12, equal_nan=True)
@@ -71,10 +71,11 @@ def test_substepping_lanes_equal_one_point(dof, road):
     x0, pvec, case = _points(model, road, 4 * lanes_for(model.n) + 3, 7)
     x0[5, 0] = 1e305  # fails (non-finite) at its first step
     stepper = STEPPERS["rk4-rho"]
-    if dof == 3:  # zmax used 0.5: a car at rest from the start (tyre modes ~380 1/s, below the low-speed
-        # floor of 400 1/s) needs 8 sub-steps per output step, more than the limit of 6 ...
-        x0[6] = [0.0, 0.0, 0.3]
-        x0[7] = [0.0, 0.0, 2.5]  # ... and a slow one (above v_slow) 2
+    if dof == 3:  # zmax used 0.5: a car nearly at rest from the start (tyre modes ~380 1/s, below the
+        # low-speed floor of 400 1/s) needs 8 sub-steps per output step, more than the limit of 6 ...
+        x0[6] = [0.05, 0.0, 0.3]
+        x0[7] = [0.0, 0.0, 2.5]  # ... a slow one (above v_slow, delta 0.02) 2 ...
+        x0[10] = [0.0, 0.0, 2.5]  # ... and one at rest (delta 0): exact steps after its first
         stepper = dataclasses.replace(stepper, zmax=0.5 / model.zmax_factor, max_substeps=6)
     a = _run(model, x0, pvec, case, stepper, None, (30, 45, 25))
     b = _run(model, x0, pvec, case, stepper, False, (30, 45, 25))
@@ -84,6 +85,7 @@ def test_substepping_lanes_equal_one_point(dof, road):
     substeps = a[2]["rk4_steps"][ok] / a[2]["steps_done"][ok]
     assert dof == 2 or substeps.max() > 1.5
     assert dof != 3 or substeps.min() == 1.0  # a real mix
+    assert dof != 3 or a[2]["rest_steps"][10] >= 99  # at rest: a lane-mate of moving points
     if dof == 5 and road == "low":
         assert a[2]["kink_landings"].sum() > 0
     _compare(a, b)

@@ -51,10 +51,11 @@ REGROUP_STEPS = 100
 
 #: float diagnostics per point: min |vx| [m/s], smallest step [s]
 DIAG_F = ("min_abs_vx", "min_step")
-#: integer diagnostics per point: sign changes of vx, RK4 steps taken, sub-steps shortened to land
-#: on a kink of the model (each costs the stepper's kink bisections in trial steps), crossings of
-#: the model's switches landed on (saltation runs only)
-DIAG_I = ("vx_sign_changes", "rk4_steps", "kink_landings", "switch_crossings")
+#: integer diagnostics per point: sign changes of vx, steps taken (sub-steps included), sub-steps
+#: shortened to land on a kink of the model (each costs the stepper's kink bisections in trial
+#: steps), crossings of the model's switches landed on (saltation runs only), steps taken at rest
+#: on the exact propagator (``exact_at_rest`` steppers; part of the steps taken)
+DIAG_I = ("vx_sign_changes", "rk4_steps", "kink_landings", "switch_crossings", "rest_steps")
 
 _KERNELS: dict[tuple[Any, ...], Any] = {}
 
@@ -235,12 +236,15 @@ class LyapunovRun:
         """Indices of the points still running, in the order the kernel should group them: for
         sub-stepping lanes sorted by the sub-steps each took in the previous chunk, costliest
         first, so that lane-mates cost alike (a thread runs as long as its slowest lane) and the
-        threads' last groups are short (results do not depend on the grouping)."""
+        threads' last groups are short, the points at rest last (together, so that their threads
+        take the exact propagator at rest); results do not depend on the grouping."""
         live = np.flatnonzero(self.status() == STATUS_OK).astype(np.int32)
         if self._lanes and self._substeps:
-            nrk = self._iacc.to_numpy()[:, K.I_NRK]
+            iacc = self._iacc.to_numpy()
+            nrk = iacc[:, K.I_NRK]
             if self._order is not None:
                 live = live[np.argsort(-(nrk - self._order)[live], kind="stable")]
+                live = live[np.argsort(iacc[live, K.I_STILL], kind="stable")]
             self._order = nrk
         return live
 
@@ -324,8 +328,8 @@ class LyapunovRun:
         return self._Q.to_numpy()
 
     def diagnostics(self) -> dict[str, np.ndarray]:
-        """Per-point diagnostics: min |vx|, smallest step, vx sign changes, RK4 steps, kink
-        landings, fail step, output steps done."""
+        """Per-point diagnostics: min |vx|, smallest step, vx sign changes, steps taken, kink
+        landings, switch crossings, steps at rest, fail step, output steps done."""
         n = self.model.n
         f = self._facc.to_numpy()
         i = self._iacc.to_numpy()
@@ -336,6 +340,7 @@ class LyapunovRun:
             "rk4_steps": i[:, K.I_NRK],
             "kink_landings": i[:, K.I_NLAND],
             "switch_crossings": i[:, K.I_NSWITCH],
+            "rest_steps": i[:, K.I_NREST],
             "fail_step": i[:, K.I_FAIL].astype(np.int32),
             "steps_done": i[:, K.I_DONE].astype(np.int32),
         }

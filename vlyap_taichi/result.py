@@ -3,7 +3,8 @@
 Schema (format "vlyap-result", version 1): per-point arrays with the grid shape (nvy, nw) or the
 points shape (N,) leading -- ``spectrum (..., n)``, ``lle``, ``lsum``, ``status``,
 ``trace_mean``, ``x0 (..., n)``, ``final_state (..., n)``, diagnostics (``min_abs_vx``,
-``min_step``, ``vx_sign_changes``, ``rk4_steps``, ``kink_landings``, ``switch_crossings``, ``fail_step``),
+``min_step``, ``vx_sign_changes``, ``rk4_steps``, ``kink_landings``, ``switch_crossings``,
+``rest_steps``, ``fail_step``),
 intermediate spectra
 ``snapshot_t (k,)`` / ``snapshot_spectrum (k, ..., n)`` / ``snapshot_trace_mean (k, ...)``; grid
 coordinates ``vy`` and ``w``; and ``meta``, a JSON string (model, parameters, integrator, dt,

@@ -23,9 +23,11 @@ F_ACC, F_GS, F_ZCOL, F_PEND = 0, 1, 2, 3  # blocks: logs (or quadrature), GS log
 F_TRACE, F_VMIN, F_HMIN, F_HPREV, F_HCROSS = 0, 1, 2, 3, 4  # after the blocks
 N_SINGLE_F = 5
 #: per-point integer columns (the status has an array of its own: the driver reads it every launch),
-#: then one column per switch of the model: the side frozen at the last step's end (+1/-1, 0 none)
-I_FAIL, I_DONE, I_FLIPS, I_NRK, I_NLAND, I_NSWITCH = range(6)
-N_INT = 6
+#: then one column per switch of the model: the side frozen at the last step's end (+1/-1, 0 none);
+#: I_NREST counts the sub-steps taken at rest on the exact propagator, I_STILL is 1 while the
+#: point is at rest (its last sub-step left the state bitwise unchanged)
+I_FAIL, I_DONE, I_FLIPS, I_NRK, I_NLAND, I_NSWITCH, I_NREST, I_STILL = range(8)
+N_INT = 8
 #: run-time integer settings (C_SALT: land on the model's switches and apply saltation, 0 or 1)
 C_STEP0, C_NSTEPS, C_RENORM, C_MAXSUB, C_NBIS, C_SALT = range(6)
 N_CFG_I = 6

@@ -24,6 +24,7 @@ from typing import Any
 
 import taichi as ti
 
+from ..elementary import log
 from .lanes import fold, select_rows, tangent_product
 
 #: the default bound on alpha / 2^s: there the degree-12 Taylor remainder is below 2e-14
@@ -48,10 +49,12 @@ def taylor_remainder(theta: float) -> float:
     return sum(theta**k / math.factorial(k) for k in range(DEGREE + 1, DEGREE + 40))
 
 
-def make_expm(n: int, W: int, with_vector: bool) -> Callable[..., Any]:
+def make_expm(n: int, W: int, with_vector: bool, inline: bool = False) -> Callable[..., Any]:
     """The lane ``ti.func`` ``expm(A (n*n, W), b (n, W), theta) -> (E = e^A (n*n, W), v = phi1(A) b
     (n, W))`` with scaling bound ``theta`` (a scalar, run time); with ``with_vector`` False, b is
-    ignored and v is zero."""
+    ignored and v is zero. ``inline``: the scaling's two logarithms by the inline
+    :func:`~vlyap_taichi.elementary.log` and 2^-s by halvings, no libm call (the same s but where
+    log2(alpha / theta) is within rounding of an integer)."""
     nn = n * n
     eye = [1.0 if r == c else 0.0 for r in range(n) for c in range(n)]
 
@@ -106,9 +109,19 @@ def make_expm(n: int, W: int, with_vector: bool) -> Callable[..., Any]:
         A3 = tangent_product(A2, A)
         A4 = tangent_product(A2, A2)
         # log2(alpha / theta), alpha = max(||A^3||^(1/3), ||A^4||^(1/4)) (logs, not powers: cheaper)
-        la = ti.max(ti.log(ti.max(one_norm(A3), 1e-300)) / 3.0, ti.log(ti.max(one_norm(A4), 1e-300)) / 4.0)
-        s = ti.max(ti.ceil((la - ti.log(theta)) / LN2), 0.0)
-        scale = ti.pow(2.0, -s)
+        s = ti.Vector.zero(ti.f64, W)
+        scale = ti.Vector.zero(ti.f64, W)
+        if ti.static(inline):
+            n3, n4 = ti.max(one_norm(A3), 1e-300), ti.max(one_norm(A4), 1e-300)
+            la = ti.max(log(n3) / 3.0, log(n4) / 4.0)
+            s = ti.max(ti.ceil((la - ti.log(theta)) / LN2), 0.0)
+            scale = ti.Vector([1.0 for _ in ti.static(range(W))], ti.f64)
+            for k in range(ti.cast(s.max(), ti.i32)):
+                scale = ti.select(k < s, 0.5 * scale, scale)
+        else:
+            la = ti.max(ti.log(ti.max(one_norm(A3), 1e-300)) / 3.0, ti.log(ti.max(one_norm(A4), 1e-300)) / 4.0)
+            s = ti.max(ti.ceil((la - ti.log(theta)) / LN2), 0.0)
+            scale = ti.pow(2.0, -s)
         scale2 = scale * scale
         B = scaled(scale, A)
         B2 = scaled(scale2, A2)

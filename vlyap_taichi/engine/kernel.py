@@ -49,8 +49,10 @@ from .accumulators import (  # noqa: F401  (the layout, used through this module
     I_FAIL,
     I_FLIPS,
     I_NLAND,
+    I_NREST,
     I_NRK,
     I_NSWITCH,
+    I_STILL,
     LOG_EVERY,
     N_CFG_F,
     N_CFG_I,
@@ -99,7 +101,8 @@ def build_advance(model: Any, stepper: Any, W: int, frame: bool = True, switches
     sw = make_switching(model, W, frame) if switched else {}
     extend = sw.get("extend", no_switches)
     if substeps:
-        drive = build_sub_steps(step, n, W, frame, vi, kinks, sw, bool(getattr(stepper, "previous_step", False)))
+        rest_rhs = model.rhs_jac_lanes if stepper.exact_at_rest else None
+        drive = build_sub_steps(step, n, W, frame, vi, kinks, sw, bool(stepper.previous_step), rest_rhs)
     else:
         drive = build_fixed_steps(step, n, W, frame, vi, sw)
     B_ACC = block(n, F_ACC)

@@ -9,6 +9,14 @@ cut by bisection to end on it and the next crosses it in a short step (RK4 acros
 first-order accurate). Where it names switching surfaces and the run has saltation on, a sub-step
 that leaves a frozen side goes into regula falsi on its length (:mod:`.switches`), one trial per
 iteration, and the frame is mapped across by the saltation matrix.
+
+With the rest path (``rest_rhs``, the stepper's ``exact_at_rest``): a lane whose committed sub-step
+left its state bitwise unchanged is at rest (the step would repeat itself forever; the flag is
+kept per point across launches). Such a lane keeps its state and takes the rest of its output
+step at once with the exact tangent propagator e^{hJ} of its constant Jacobian (formed once per
+step length and kept for the launch), whose ln R_jj are the exact integrals the quadrature
+approximates; a thread whose running lanes are all at rest skips the stepper. Each lane's numbers
+depend on its own history only, not on its lane-mates.
 """
 
 from typing import Any
@@ -23,6 +31,8 @@ from .accumulators import (
     F_ZCOL,
     I_DONE,
     I_NLAND,
+    I_NREST,
+    I_STILL,
     LOG_EVERY,
     block,
     clear_nonfinite_norms,
@@ -31,18 +41,23 @@ from .accumulators import (
     put_cols,
     single,
 )
-from .lanes import gather_col, gather_cols, gram_schmidt, select_rows
+from .expm import THETA, make_expm
+from .lanes import gather_col, gather_cols, gram_schmidt, lane_sum, select_rows, tangent_product
 from .switches import SWITCH_ITERS
 
 
 def build_sub_steps(
-    step: Any, n: int, W: int, frame: bool, vi: int, kinks: bool, sw: dict[str, Any], previous: bool = False
-) -> Any:
+    step: Any, n: int, W: int, frame: bool, vi: int, kinks: bool, sw: dict[str, Any], previous: bool = False,
+    rest_rhs: Any = None,
+) -> Any:  # fmt: skip
     """The lane ``ti.func`` that advances a thread's lanes to output step ``target`` on sub-steps
     in place: ``step`` the stepper's lane step, ``vi`` the model's speed row (-1 none), ``kinks``
     the kink landing compiled in, ``sw`` the switch landing's pieces (empty: none), ``previous``
-    the step takes each lane's previous sub-step as its seventh argument."""
+    the step takes each lane's previous sub-step as its seventh argument, ``rest_rhs`` the
+    model's lane (f, J) for the exact propagator at rest (None: no rest path)."""
     switched = bool(sw)
+    rest = rest_rhs is not None
+    expm = make_expm(n, W, False, inline=True) if rest else None
     take_step = step
     if not previous:
 
@@ -56,6 +71,37 @@ def build_sub_steps(
     bracket, take_trial, trial_length = sw.get("bracket"), sw.get("take_trial"), sw.get("trial_length")
     B_GS, B_ZC = block(n, F_GS), block(n, F_ZCOL)
     HPc, HXc = single(n, F_HPREV), single(n, F_HCROSS)
+
+    @ti.func
+    def rest_step(X: ti.template(), Qm: ti.template(), Pe: ti.template(), t_rem: ti.template(),
+                  active: ti.template(), hprev: ti.template(), E: ti.template(), hE: ti.template(),
+                  trJ: ti.template()):  # fmt: skip
+        """The exact step at rest of the lanes ``active`` over their remaining time t_rem [s]: the
+        state stays, the frame takes e^{hJ} (E, formed where the lane's last one was for another
+        length hE, in place, with tr J), and the start frame's Rayleigh quotients where the
+        quadrature's trapezoid is open. Returns (frame, trace integral, h, Rayleigh quotients)."""
+        h = ti.select(active, t_rem, 0.0)
+        fresh = active & (hE != h)
+        rq = ti.Matrix.zero(ti.f64, n, W)
+        if (fresh | (active & (hprev != 0.0))).sum() > 0:
+            _F, JR = rest_rhs(X, Pe)
+            if fresh.sum() > 0:
+                EN, _v = expm(ti.Matrix.rows([h * JR[r, :] for r in ti.static(range(n * n))]), X, THETA)
+                E = select_rows(fresh, EN, E)
+                hE = ti.select(fresh, h, hE)
+                trJ = ti.select(fresh, lane_sum([JR[r * n + r, :] for r in ti.static(range(n))]), trJ)
+            if ti.static(frame):
+                KR = tangent_product(JR, Qm)
+                rq = ti.Matrix.rows(
+                    [
+                        lane_sum([Qm[r * n + j, :] * KR[r * n + j, :] for r in ti.static(range(n))])
+                        for j in ti.static(range(n))
+                    ]
+                )
+        Q1 = Qm
+        if ti.static(frame):
+            Q1 = tangent_product(E, Qm)
+        return Q1, h * trJ, h, rq
 
     @ti.func
     def sub_steps(facc: ti.template(), pt: ti.template(), live: ti.template(), X: ti.template(), Qm: ti.template(),
@@ -72,6 +118,11 @@ def build_sub_steps(
         hprev = gather_col(facc, pt, HPc)
         hcross = gather_col(facc, pt, HXc)
         nland = gather_col(iacc, pt, I_NLAND)
+        still = ti.cast(gather_col(iacc, pt, I_STILL), ti.i32)
+        nrest = gather_col(iacc, pt, I_NREST)
+        E = ti.Matrix.zero(ti.f64, n * n if ti.static(rest) else 1, W)  # at rest: e^{hE J}, tr J
+        hE = ti.Vector([-1.0 for _ in ti.static(range(W))], ti.f64)
+        trJ = ti.Vector.zero(ti.f64, W)
         pos = ti.cast(gather_col(iacc, pt, I_DONE), ti.i32)
         nsub = ti.Vector.zero(ti.i32, W)
         t_rem = ti.Vector([dt for _ in ti.static(range(W))], ti.f64)
@@ -118,105 +169,129 @@ def build_sub_steps(
         it = 0
         while active.sum() > 0:
             it += 1
-            h_arg = t_rem
-            if ti.static(kinks):
-                h_arg = ti.select(hcross > 0.0, ti.min(t_rem, hcross), t_rem)
-                h_arg = ti.select(trial > 0, 0.5 * (lo + hi), h_arg)
-            if ti.static(switched):
-                if rf.sum() > 0:
-                    h_arg = ti.select(rf, trial_length(sa, sb, sfa, sfb), h_arg)
-            X1, Q1, dtr, h, rq, kinked = take_step(X, Qm, Pe, h_arg, C, aux, hprev)
+            # what the iteration's sub-step gives every lane (assigned by one of the two paths)
+            X1, Q1, rq = X, Qm, ti.Matrix.zero(ti.f64, n, W)
+            dtr, h = ti.Vector.zero(ti.f64, W), ti.Vector.zero(ti.f64, W)
             commit = active
-            kact = active
-            if ti.static(switched):
-                kact = active & (rf == 0)
-                commit = kact
-            if ti.static(kinks):
-                # without the landing compiled in, the forms without rf (the same
-                # values): with them the 5-DOF kink bisection's loop ran 1.47x slower
-                first = trial == 0
-                if ti.static(switched):
-                    first = (trial == 0) & (rf == 0)
-                start = first & (kinked != 0) & (hcross <= 0.0) & (nbis > 0)
-                # trial 0 of a lane: keep its result (used where no shorter trial stays)
-                X0 = select_rows(first, X1, X0)
-                if ti.static(frame):
-                    Q0 = select_rows(first, Q1, Q0)
-                tr0 = ti.select(first, dtr, tr0)
-                h0 = ti.select(first, h, h0)
-                rq0 = select_rows(first, rq, rq0)
-                hi = ti.select(first, h, hi)
-                lo = ti.select(first, 0.0, lo)
-                # bisection trials: the longest that stays, the shortest that crosses
-                bis = (first == 0) & active
-                if ti.static(switched):
-                    bis = (trial > 0) & kact
-                stays = bis & (kinked == 0)
-                lo = ti.select(stays, h, lo)
-                XK = select_rows(stays, X1, XK)
-                if ti.static(frame):
-                    QK = select_rows(stays, Q1, QK)
-                trK = ti.select(stays, dtr, trK)
-                hi = ti.select(bis & (kinked != 0), h_arg, hi)
-                last = bis & (trial >= nbis)
-                commit = kact & ((first & (start == 0)) | last)
-                trial = ti.select(kact & start, 1, ti.select(bis & (last == 0), trial + 1, trial))
-                # what the committed lanes take: trial 0, or the landing trial lo > 0
-                land = last & (lo > 0.0)
-                use0 = last & (lo <= 0.0)
-                X1 = select_rows(land, XK, select_rows(use0, X0, X1))
-                if ti.static(frame):
-                    Q1 = select_rows(land, QK, select_rows(use0, Q0, Q1))
-                dtr = ti.select(land, trK, ti.select(use0, tr0, dtr))
-                h = ti.select(land, lo, ti.select(use0, h0, h))
-                rq = select_rows(last, rq0, rq)
-                hcross = ti.select(commit, ti.select(land, 2.0 * (hi - lo), 0.0), hcross)
-                nland += ti.cast(commit & land, ti.i64)
-                trial = ti.select(commit, 0, trial)
+            ex = ti.Vector.zero(ti.i32, W)  # lanes on the exact propagator at rest
             jumped = ti.Vector.zero(ti.i32, W)  # sub-steps cut at a switch
             ldet = ti.Vector.zero(ti.f64, W)
             nrm_pre = ti.Matrix.one(ti.f64, n, W)
-            if ti.static(switched):
-                kn = first_crossing(X, X1, Pe, commit & landed)
-                new = commit & (kn >= 0)
-                # a regula-falsi trial in the lanes rf; converged ones take the end past it
-                if rf.sum() > 0:
-                    take_trial(X1, Q1, dtr, h, Pe, sm, ksw, rf, Xc, Qc, trc, sgb, sa, sb, sfa, sfb, slast)
-                    rfit += rf
-                    conv = (sgb >= -stol) | (sb - sa <= 1e-15 * sh) | (rfit >= SWITCH_ITERS)
-                    jumped = ti.cast(rf & conv, ti.i32)
-                if new.sum() > 0:  # sub-steps that left a frozen side: regula falsi from here
-                    m2, fa2, fb2, tol2 = bracket(X, X1, Pe, kn, h)
-                    ksw = ti.select(new, kn, ksw)
-                    sm = ti.select(new, m2, sm)
-                    sfa = ti.select(new, fa2, sfa)
-                    sfb = ti.select(new, fb2, sfb)
-                    sgb = ti.select(new, fb2, sgb)
-                    stol = ti.select(new, tol2, stol)
-                    sa = ti.select(new, 0.0, sa)
-                    sb = ti.select(new, h, sb)
-                    sh = ti.select(new, h, sh)
-                    slast = ti.select(new, 0, slast)
-                    rfit = ti.select(new, 0, rfit)
-                    Xc = select_rows(new, X1, Xc)
+            moving = active  # the lanes that take the stepper's sub-step
+            go = 1  # (without the rest path: always, a constant the compiler folds)
+            if ti.static(rest):
+                moving = active & (still == 0)
+                go = ti.cast(moving.sum() > 0, ti.i32)
+            if go:
+                h_arg = t_rem
+                if ti.static(kinks):
+                    h_arg = ti.select(hcross > 0.0, ti.min(t_rem, hcross), t_rem)
+                    h_arg = ti.select(trial > 0, 0.5 * (lo + hi), h_arg)
+                if ti.static(switched):
+                    if rf.sum() > 0:
+                        h_arg = ti.select(rf, trial_length(sa, sb, sfa, sfb), h_arg)
+                X1, Q1, dtr, h, rq, kinked = take_step(X, Qm, Pe, h_arg, C, aux, hprev)
+                commit = moving
+                kact = moving
+                if ti.static(switched):
+                    kact = moving & (rf == 0)
+                    commit = kact
+                if ti.static(kinks):
+                    # without the landing compiled in, the forms without rf (the same
+                    # values): with them the 5-DOF kink bisection's loop ran 1.47x slower
+                    first = trial == 0
+                    if ti.static(switched):
+                        first = (trial == 0) & (rf == 0)
+                    start = first & (kinked != 0) & (hcross <= 0.0) & (nbis > 0)
+                    # trial 0 of a lane: keep its result (used where no shorter trial stays)
+                    X0 = select_rows(first, X1, X0)
                     if ti.static(frame):
-                        Qc = select_rows(new, Q1, Qc)
-                    trc = ti.select(new, dtr, trc)
-                    rqc = select_rows(new, rq, rqc)
-                if jumped.sum() > 0:  # landed: map the frame across the switch
-                    X1 = select_rows(jumped, Xc, X1)
-                    dtr = ti.select(jumped, trc, dtr)
-                    h = ti.select(jumped, sb, h)
-                    rq = select_rows(jumped, rqc, rq)
+                        Q0 = select_rows(first, Q1, Q0)
+                    tr0 = ti.select(first, dtr, tr0)
+                    h0 = ti.select(first, h, h0)
+                    rq0 = select_rows(first, rq, rq0)
+                    hi = ti.select(first, h, hi)
+                    lo = ti.select(first, 0.0, lo)
+                    # bisection trials: the longest that stays, the shortest that crosses
+                    bis = (first == 0) & moving
+                    if ti.static(switched):
+                        bis = (trial > 0) & kact
+                    stays = bis & (kinked == 0)
+                    lo = ti.select(stays, h, lo)
+                    XK = select_rows(stays, X1, XK)
                     if ti.static(frame):
-                        Q1 = select_rows(jumped, Qc, Q1)
-                        _Qp, nrm_p = gram_schmidt(Q1)
-                        nrm_pre = nrm_p
-                    ldet = jump(X1, Q1, Pe, ksw, jumped)
-                    dtr += ldet
-                    nsw += ti.cast(jumped, ti.i64)
-                commit = (commit & (new == 0)) | jumped
-                rf = (rf & (jumped == 0)) | new
+                        QK = select_rows(stays, Q1, QK)
+                    trK = ti.select(stays, dtr, trK)
+                    hi = ti.select(bis & (kinked != 0), h_arg, hi)
+                    last = bis & (trial >= nbis)
+                    commit = kact & ((first & (start == 0)) | last)
+                    trial = ti.select(kact & start, 1, ti.select(bis & (last == 0), trial + 1, trial))
+                    # what the committed lanes take: trial 0, or the landing trial lo > 0
+                    land = last & (lo > 0.0)
+                    use0 = last & (lo <= 0.0)
+                    X1 = select_rows(land, XK, select_rows(use0, X0, X1))
+                    if ti.static(frame):
+                        Q1 = select_rows(land, QK, select_rows(use0, Q0, Q1))
+                    dtr = ti.select(land, trK, ti.select(use0, tr0, dtr))
+                    h = ti.select(land, lo, ti.select(use0, h0, h))
+                    rq = select_rows(last, rq0, rq)
+                    hcross = ti.select(commit, ti.select(land, 2.0 * (hi - lo), 0.0), hcross)
+                    nland += ti.cast(commit & land, ti.i64)
+                    trial = ti.select(commit, 0, trial)
+                if ti.static(switched):
+                    kn = first_crossing(X, X1, Pe, commit & landed)
+                    new = commit & (kn >= 0)
+                    # a regula-falsi trial in the lanes rf; converged ones take the end past it
+                    if rf.sum() > 0:
+                        take_trial(X1, Q1, dtr, h, Pe, sm, ksw, rf, Xc, Qc, trc, sgb, sa, sb, sfa, sfb, slast)
+                        rfit += rf
+                        conv = (sgb >= -stol) | (sb - sa <= 1e-15 * sh) | (rfit >= SWITCH_ITERS)
+                        jumped = ti.cast(rf & conv, ti.i32)
+                    if new.sum() > 0:  # sub-steps that left a frozen side: regula falsi from here
+                        m2, fa2, fb2, tol2 = bracket(X, X1, Pe, kn, h)
+                        ksw = ti.select(new, kn, ksw)
+                        sm = ti.select(new, m2, sm)
+                        sfa = ti.select(new, fa2, sfa)
+                        sfb = ti.select(new, fb2, sfb)
+                        sgb = ti.select(new, fb2, sgb)
+                        stol = ti.select(new, tol2, stol)
+                        sa = ti.select(new, 0.0, sa)
+                        sb = ti.select(new, h, sb)
+                        sh = ti.select(new, h, sh)
+                        slast = ti.select(new, 0, slast)
+                        rfit = ti.select(new, 0, rfit)
+                        Xc = select_rows(new, X1, Xc)
+                        if ti.static(frame):
+                            Qc = select_rows(new, Q1, Qc)
+                        trc = ti.select(new, dtr, trc)
+                        rqc = select_rows(new, rq, rqc)
+                    if jumped.sum() > 0:  # landed: map the frame across the switch
+                        X1 = select_rows(jumped, Xc, X1)
+                        dtr = ti.select(jumped, trc, dtr)
+                        h = ti.select(jumped, sb, h)
+                        rq = select_rows(jumped, rqc, rq)
+                        if ti.static(frame):
+                            Q1 = select_rows(jumped, Qc, Q1)
+                            _Qp, nrm_p = gram_schmidt(Q1)
+                            nrm_pre = nrm_p
+                        ldet = jump(X1, Q1, Pe, ksw, jumped)
+                        dtr += ldet
+                        nsw += ti.cast(jumped, ti.i64)
+                    commit = (commit & (new == 0)) | jumped
+                    rf = (rf & (jumped == 0)) | new
+            if ti.static(rest):  # lanes at rest: the exact propagator instead
+                at_rest = active & (still != 0)
+                if at_rest.sum() > 0:
+                    Qr, dtr_r, h_r, rq_r = rest_step(X, Qm, Pe, t_rem, at_rest, hprev, E, hE, trJ)
+                    X1 = select_rows(at_rest, X, X1)
+                    if ti.static(frame):
+                        Q1 = select_rows(at_rest, Qr, Q1)
+                    dtr = ti.select(at_rest, dtr_r, dtr)
+                    h = ti.select(at_rest, h_r, h)
+                    rq = select_rows(at_rest, rq_r, rq)
+                    commit = ti.select(at_rest, 1, commit)
+                    jumped = ti.select(at_rest, 0, jumped)
+                    ex = at_rest
             ok = commit
             clear_nonfinite_states(ok, X1, big)
             nrm = ti.Matrix.one(ti.f64, n, W)
@@ -235,14 +310,28 @@ def build_sub_steps(
             if ti.static(frame):
                 # continuous-QR exponents: trapezoid of q_j^T J q_j over the sub-step boundaries
                 wq = 0.5 * (hprev + h)
-                zq = ti.abs(rq) * ti.Matrix.rows([h for _ in ti.static(range(n))])  # |rq_j| h
+                hz = h
+                if ti.static(rest):  # an exact step closes the open trapezoid at its start ...
+                    wq = ti.select(ex != 0, 0.5 * hprev, wq)
+                    hz = ti.select(ex != 0, 0.0, h)
+                zq = ti.abs(rq) * ti.Matrix.rows([hz for _ in ti.static(range(n))])  # |rq_j| h
                 lg = select_rows(adv, lg + ti.Matrix.rows([wq for _ in ti.static(range(n))]) * rq, lg)
+                if ti.static(rest):  # ... and adds the exact integral of q_j^T J q_j, ln R_jj
+                    if ex.sum() > 0:
+                        lg = select_rows(adv & (ex != 0), lg + log(nrm), lg)
                 if ti.static(switched):  # the saltation's own QR factor, ln diag R(S Q)
                     if jumped.sum() > 0:
                         lg = select_rows(adv & jumped, lg + log(nrm) - log(nrm_pre), lg)
                 zc = select_rows(adv, ti.max(zc, zq), zc)
                 multiply_norms(lgs, prod, nrm, adv, it % LOG_EVERY == 0)
             hprev = ti.select(adv, h, hprev)
+            if ti.static(rest):  # no trapezoid open after an exact step; at rest: X stayed
+                hprev = ti.select(adv & (ex != 0), 0.0, hprev)
+                same = adv
+                for r in ti.static(range(n)):
+                    same &= X1[r, :] == X[r, :]
+                still = ti.select(adv, ti.cast(same, ti.i32), still)
+                nrest += ti.cast(adv & (ex != 0), ti.i64)
             if ti.static(switched):
                 landed = ti.select(adv, jumped, landed)
             X = select_rows(adv, X1, X)
@@ -269,5 +358,8 @@ def build_sub_steps(
                 facc[pt[lane], HPc] = hprev[lane]
                 facc[pt[lane], HXc] = hcross[lane]
                 iacc[pt[lane], I_NLAND] = nland[lane]
+                if ti.static(rest):
+                    iacc[pt[lane], I_STILL] = still[lane]
+                    iacc[pt[lane], I_NREST] = nrest[lane]
 
     return sub_steps

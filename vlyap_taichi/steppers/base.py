@@ -41,6 +41,10 @@ class Stepper:
 
     #: the step takes each lane's previous sub-step as a seventh argument (``substeps`` only)
     previous_step = False
+    #: lanes at rest (their last sub-step left the state bitwise unchanged) advance by the exact
+    #: propagator e^{hJ}, one step per output step (``substeps`` only; a stepper may make it a
+    #: parameter)
+    exact_at_rest = False
 
     @property
     def adaptive(self) -> bool:

@@ -8,6 +8,13 @@ monotone stability range (|z| <= 1.596). Low-speed floor: while the car heads fo
 vx = 0 the right-hand side jumps (sgn factors of eq. 7) and J has kinks that rho does not see.
 A model may scale zmax (``Model.zmax_factor``) and floor rho (``Model.rho_min``). The engine
 renormalises after every sub-step and lands sub-steps on the model's kinks (``kink_bisections``).
+
+At rest (``exact_at_rest``): a lane whose sub-step left its state bitwise unchanged (RK4 would
+repeat that step forever: a car that came to rest or recovered to straight driving, vy = w = 0 to
+the last bit at constant vx) advances its frame by the exact propagator e^{hJ} of its constant
+Jacobian, one step per output step (:mod:`vlyap_taichi.engine.sub_steps`). A resting car's
+lateral tyre modes (near -C/(m v_eps), a few hundred 1/s) would otherwise cost it two or three
+sub-steps per output step for the rest of the run.
 """
 
 import dataclasses
@@ -63,6 +70,10 @@ class RK4Rho(Stepper):
     rho_slow: float = 400.0
     t_cross: float = 1.0
     kink_bisections: int = 12
+    exact_at_rest: bool = True
+
+    def cache_key(self) -> tuple[Any, ...]:
+        return (*super().cache_key(), self.exact_at_rest)
 
     def limits(self) -> tuple[int, int]:
         return (self.max_substeps, self.kink_bisections)
