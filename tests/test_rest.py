@@ -7,9 +7,11 @@ import dataclasses
 
 import numpy as np
 import pytest
+import taichi as ti
 from test_exp_midpoint import eig_expm, rotation
 
 from vlyap_taichi.api import compute, model_params
+from vlyap_taichi.engine.expm import make_expm_compact
 from vlyap_taichi.lyapunov import LyapunovRun
 from vlyap_taichi.models import VEHICLE_MODELS, linear_model
 from vlyap_taichi.models.evaluate import evaluate
@@ -17,6 +19,39 @@ from vlyap_taichi.steppers import STEPPERS
 
 RK4_RHO = STEPPERS["rk4-rho"]
 WITHOUT = dataclasses.replace(RK4_RHO, exact_at_rest=False)
+
+
+def lane_expm_compact(As: list[np.ndarray]) -> np.ndarray:
+    """The compact lane exponential of W matrices (W, n, n)."""
+    W, n = len(As), As[0].shape[0]
+    expm = make_expm_compact(n, W)
+    Ein, Eout = ti.ndarray(ti.f64, (n * n, W)), ti.ndarray(ti.f64, (n * n, W))
+
+    @ti.kernel
+    def run(a: ti.types.ndarray(), E: ti.types.ndarray()):
+        for _ in range(1):
+            Am = ti.Matrix([[a[r, c] for c in ti.static(range(W))] for r in ti.static(range(n * n))], ti.f64)
+            Em = expm(Am)
+            for r in ti.static(range(n * n)):
+                for c in ti.static(range(W)):
+                    E[r, c] = Em[r, c]
+
+    Ein.from_numpy(np.stack([A.ravel() for A in As], axis=1))
+    run(Ein, Eout)
+    return Eout.to_numpy().T.reshape(W, n, n)
+
+
+def test_compact_expm_against_the_eigen_decomposition():
+    """The compact lane exponential of random 3 x 3 matrices of norms 1e-3..1e3 (0 to 12
+    squarings, lanes of different squarings side by side) against V e^L V^-1, to 1e-12 relative."""
+    n = 3
+    rng = np.random.default_rng(5)
+    As = [rng.normal(size=(n, n)) * s for s in (1e-3, 0.3, 2.0, 20.0, 1e3, 0.0, 7.0, 0.05)]
+    As[4] = As[4] - 1.1e3 * np.eye(n) * np.abs(np.linalg.eigvals(As[4]).real).max() / 1e3  # e^A decays
+    As[5] = np.zeros((n, n))
+    for A, got in zip(As, lane_expm_compact(As), strict=True):
+        ref = eig_expm(A, 1.0) if A.any() else np.eye(n)
+        assert np.max(np.abs(got - ref)) <= 1e-12 * max(1.0, np.abs(ref).max()) * np.linalg.cond(np.linalg.eig(A)[1])
 
 
 def exact_log_increments(J: np.ndarray, Q: np.ndarray, h: float, steps: int) -> np.ndarray:

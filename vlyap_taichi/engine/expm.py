@@ -24,7 +24,6 @@ from typing import Any
 
 import taichi as ti
 
-from ..elementary import log
 from .lanes import fold, select_rows, tangent_product
 
 #: the default bound on alpha / 2^s: there the degree-12 Taylor remainder is below 2e-14
@@ -49,12 +48,10 @@ def taylor_remainder(theta: float) -> float:
     return sum(theta**k / math.factorial(k) for k in range(DEGREE + 1, DEGREE + 40))
 
 
-def make_expm(n: int, W: int, with_vector: bool, inline: bool = False) -> Callable[..., Any]:
+def make_expm(n: int, W: int, with_vector: bool) -> Callable[..., Any]:
     """The lane ``ti.func`` ``expm(A (n*n, W), b (n, W), theta) -> (E = e^A (n*n, W), v = phi1(A) b
     (n, W))`` with scaling bound ``theta`` (a scalar, run time); with ``with_vector`` False, b is
-    ignored and v is zero. ``inline``: the scaling's two logarithms by the inline
-    :func:`~vlyap_taichi.elementary.log` and 2^-s by halvings, no libm call (the same s but where
-    log2(alpha / theta) is within rounding of an integer)."""
+    ignored and v is zero."""
     nn = n * n
     eye = [1.0 if r == c else 0.0 for r in range(n) for c in range(n)]
 
@@ -109,19 +106,9 @@ def make_expm(n: int, W: int, with_vector: bool, inline: bool = False) -> Callab
         A3 = tangent_product(A2, A)
         A4 = tangent_product(A2, A2)
         # log2(alpha / theta), alpha = max(||A^3||^(1/3), ||A^4||^(1/4)) (logs, not powers: cheaper)
-        s = ti.Vector.zero(ti.f64, W)
-        scale = ti.Vector.zero(ti.f64, W)
-        if ti.static(inline):
-            n3, n4 = ti.max(one_norm(A3), 1e-300), ti.max(one_norm(A4), 1e-300)
-            la = ti.max(log(n3) / 3.0, log(n4) / 4.0)
-            s = ti.max(ti.ceil((la - ti.log(theta)) / LN2), 0.0)
-            scale = ti.Vector([1.0 for _ in ti.static(range(W))], ti.f64)
-            for k in range(ti.cast(s.max(), ti.i32)):
-                scale = ti.select(k < s, 0.5 * scale, scale)
-        else:
-            la = ti.max(ti.log(ti.max(one_norm(A3), 1e-300)) / 3.0, ti.log(ti.max(one_norm(A4), 1e-300)) / 4.0)
-            s = ti.max(ti.ceil((la - ti.log(theta)) / LN2), 0.0)
-            scale = ti.pow(2.0, -s)
+        la = ti.max(ti.log(ti.max(one_norm(A3), 1e-300)) / 3.0, ti.log(ti.max(one_norm(A4), 1e-300)) / 4.0)
+        s = ti.max(ti.ceil((la - ti.log(theta)) / LN2), 0.0)
+        scale = ti.pow(2.0, -s)
         scale2 = scale * scale
         B = scaled(scale, A)
         B2 = scaled(scale2, A2)
@@ -143,3 +130,44 @@ def make_expm(n: int, W: int, with_vector: bool, inline: bool = False) -> Callab
         return E, v
 
     return expm
+
+
+def make_expm_compact(n: int, W: int) -> Callable[..., Any]:
+    """The lane ``ti.func`` ``expm_compact(A (n*n, W)) -> e^A (n*n, W)``: the degree-12 Taylor
+    polynomial of A / 2^s by Horner's rule, squared s times, s the least with ||A||_1 / 2^s <=
+    :data:`THETA` (relative truncation error below 2e-14 before squaring). One product in each of
+    two dynamic loops and no libm call: small compiled code, for exponentials formed rarely (the
+    frame at rest) where :func:`make_expm`'s fewer products do not pay for its size."""
+    nn = n * n
+    eye = [1.0 if r == c else 0.0 for r in range(n) for c in range(n)]
+
+    @ti.func
+    def expm_compact(A: ti.template()):
+        """e^A per lane by scaling (||A||_1 halved to THETA) and squaring, Taylor-Horner inside."""
+        norm = fold([ti.abs(A[r * n, :]) for r in ti.static(range(n))])
+        for c in ti.static(range(1, n)):
+            col = fold([ti.abs(A[r * n + c, :]) for r in ti.static(range(n))])
+            norm = ti.select(col > norm, col, norm)
+        s = ti.Vector.zero(ti.i32, W)
+        scale = ti.Vector([1.0 for _ in ti.static(range(W))], ti.f64)
+        # (comparisons give 1-bit lanes: cast before summing them)
+        big = ti.cast(norm * scale > THETA, ti.i32)
+        more = ti.cast(big.sum() > 0, ti.i32)
+        while more:  # halve each lane's scale until within THETA (any finite norm: < 1100 times)
+            scale = ti.select(big, 0.5 * scale, scale)
+            s += big
+            big = ti.cast(norm * scale > THETA, ti.i32)
+            more = ti.cast((big.sum() > 0) & (s.max() < 1100), ti.i32)
+        B = ti.Matrix.rows([scale * A[r, :] for r in ti.static(range(nn))])
+        E = ti.Matrix([[eye[r] for _ in ti.static(range(W))] for r in ti.static(range(nn))], ti.f64)
+        for k in range(DEGREE):  # E = I + B E / (DEGREE - k): Horner from the highest term
+            c = 1.0 / (DEGREE - k)
+            BE = tangent_product(B, E)
+            E = ti.Matrix.rows([eye[r] + c * BE[r, :] for r in ti.static(range(nn))])
+        smax = s.max()
+        for k in range(smax):
+            EE = tangent_product(E, E)
+            E = select_rows(k < s, EE, E)
+        return E
+
+    return expm_compact

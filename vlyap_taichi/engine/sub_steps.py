@@ -41,7 +41,7 @@ from .accumulators import (
     put_cols,
     single,
 )
-from .expm import THETA, make_expm
+from .expm import make_expm_compact
 from .lanes import gather_col, gather_cols, gram_schmidt, lane_sum, select_rows, tangent_product
 from .switches import SWITCH_ITERS
 
@@ -57,7 +57,7 @@ def build_sub_steps(
     model's lane (f, J) for the exact propagator at rest (None: no rest path)."""
     switched = bool(sw)
     rest = rest_rhs is not None
-    expm = make_expm(n, W, False, inline=True) if rest else None
+    expm = make_expm_compact(n, W) if rest else None
     take_step = step
     if not previous:
 
@@ -86,7 +86,7 @@ def build_sub_steps(
         if (fresh | (active & (hprev != 0.0))).sum() > 0:
             _F, JR = rest_rhs(X, Pe)
             if fresh.sum() > 0:
-                EN, _v = expm(ti.Matrix.rows([h * JR[r, :] for r in ti.static(range(n * n))]), X, THETA)
+                EN = expm(ti.Matrix.rows([h * JR[r, :] for r in ti.static(range(n * n))]))
                 E = select_rows(fresh, EN, E)
                 hE = ti.select(fresh, h, hE)
                 trJ = ti.select(fresh, lane_sum([JR[r * n + r, :] for r in ti.static(range(n))]), trJ)
