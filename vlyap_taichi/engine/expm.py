@@ -48,12 +48,8 @@ def taylor_remainder(theta: float) -> float:
     return sum(theta**k / math.factorial(k) for k in range(DEGREE + 1, DEGREE + 40))
 
 
-def make_expm(n: int, W: int, with_vector: bool) -> Callable[..., Any]:
-    """The lane ``ti.func`` ``expm(A (n*n, W), b (n, W), theta) -> (E = e^A (n*n, W), v = phi1(A) b
-    (n, W))`` with scaling bound ``theta`` (a scalar, run time); with ``with_vector`` False, b is
-    ignored and v is zero."""
-    nn = n * n
-    eye = [1.0 if r == c else 0.0 for r in range(n) for c in range(n)]
+def make_one_norm(n: int) -> Callable[..., Any]:
+    """The lane ``ti.func`` ``one_norm(A (n*n, W)) -> (W,)``: max_c sum_r |A_rc| per lane."""
 
     @ti.func
     def one_norm(A: ti.template()):
@@ -63,6 +59,17 @@ def make_expm(n: int, W: int, with_vector: bool) -> Callable[..., Any]:
             col = fold([ti.abs(A[r * n + c, :]) for r in ti.static(range(n))])
             best = ti.select(col > best, col, best)
         return best
+
+    return one_norm
+
+
+def make_expm(n: int, W: int, with_vector: bool) -> Callable[..., Any]:
+    """The lane ``ti.func`` ``expm(A (n*n, W), b (n, W), theta) -> (E = e^A (n*n, W), v = phi1(A) b
+    (n, W))`` with scaling bound ``theta`` (a scalar, run time); with ``with_vector`` False, b is
+    ignored and v is zero."""
+    nn = n * n
+    eye = [1.0 if r == c else 0.0 for r in range(n) for c in range(n)]
+    one_norm = make_one_norm(n)
 
     @ti.func
     def block(B: ti.template(), B2: ti.template(), B3: ti.template(), c: ti.template()):
@@ -140,14 +147,12 @@ def make_expm_compact(n: int, W: int) -> Callable[..., Any]:
     frame at rest) where :func:`make_expm`'s fewer products do not pay for its size."""
     nn = n * n
     eye = [1.0 if r == c else 0.0 for r in range(n) for c in range(n)]
+    one_norm = make_one_norm(n)
 
     @ti.func
     def expm_compact(A: ti.template()):
         """e^A per lane by scaling (||A||_1 halved to THETA) and squaring, Taylor-Horner inside."""
-        norm = fold([ti.abs(A[r * n, :]) for r in ti.static(range(n))])
-        for c in ti.static(range(1, n)):
-            col = fold([ti.abs(A[r * n + c, :]) for r in ti.static(range(n))])
-            norm = ti.select(col > norm, col, norm)
+        norm = one_norm(A)
         s = ti.Vector.zero(ti.i32, W)
         scale = ti.Vector([1.0 for _ in ti.static(range(W))], ti.f64)
         # (comparisons give 1-bit lanes: cast before summing them)
