@@ -54,6 +54,13 @@ def test_quick_study_writes_every_figure(tmp_path, capfd):
     assert "reused run_2dof_high.npz" in err and "  computed " not in err and "fig09" not in err
     again = json.loads((out / "summary.json").read_text())
     assert len(again["figures"]) == 14 and again["last_invocation"]["reused_runs"] == ["2dof-high", "2dof-low"]
+    # a run made with other method parameters (here: an older rk4-rho's record) is recomputed
+    old = load(out / "run_2dof_low.npz")
+    old.meta["integrator"] = {k: v for k, v in old.meta["integrator"].items() if k != "exact_at_rest"}
+    old.save(out / "run_2dof_low.npz")
+    assert main(["figures", "--quick", "--only", "5", "--reuse", "--out", str(out)]) == 0
+    err = capfd.readouterr().err
+    assert "reused run_2dof_high.npz" in err and "reused run_2dof_low.npz" not in err and "  computed " in err
 
 
 def test_parse_only():

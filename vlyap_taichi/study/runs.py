@@ -9,6 +9,7 @@ procedure) or ``-fig3`` (the Fig. 3 grid, speed and snapshot times).
 
 from __future__ import annotations
 
+import json
 import math
 import time
 from collections.abc import Callable
@@ -110,12 +111,17 @@ class RunCache:
         return rec
 
     def _reused(self, name: str, s: dict[str, Any], path: Path) -> RunRecord | None:
-        """The run file at ``path`` if it was made with the settings ``s``."""
+        """The run file at ``path`` if it was made with the settings ``s`` and the method as it is
+        now (its whole record: a method whose parameters or code path changed is recomputed)."""
         try:
             old = load(path)
         except ValueError:
             return None
         if old.meta.get("figures_run", {}).get("settings") != s:
+            return None
+        integ = api.get_integrator(s["method"])
+        now = json.loads(json.dumps(integ.record() | integ.model_record(api.get_model(s["dof"]))))
+        if old.meta.get("integrator") != now:
             return None
         rec = RunRecord(name, s, old, path, True, float(old.meta["timings"]["wall_s"]))
         self.log(f"  reused {path.name} ({run_label(name, s)}; its computation took {rec.wall_s:.1f} s)")
