@@ -108,6 +108,16 @@ def tangent_product(JJ: ti.template(), Qs: ti.template()):
 
 
 @ti.func
+def rayleigh_quotients(Q: ti.template(), K: ti.template()):
+    """q_j^T k_j per lane (n, W) for a frame Q and K = J Q (both (n*n, W)): the frame's Rayleigh
+    quotients q_j^T J q_j [1/s], the integrands of the continuous-QR exponents."""
+    n = ti.static(round(Q.n**0.5))
+    return ti.Matrix.rows(
+        [fold([Q[r * n + j, :] * K[r * n + j, :] for r in ti.static(range(n))]) for j in ti.static(range(n))]
+    )
+
+
+@ti.func
 def gram_schmidt(Q: ti.template()):
     """Modified Gram-Schmidt on the columns of each lane's frame Q (n*n, W): the orthonormal frame
     and the n norms per lane (n, W) (eq. 9's renormalisation)."""

@@ -42,7 +42,7 @@ from .accumulators import (
     single,
 )
 from .expm import make_expm_compact
-from .lanes import gather_col, gather_cols, gram_schmidt, lane_sum, select_rows, tangent_product
+from .lanes import gather_col, gather_cols, gram_schmidt, lane_sum, rayleigh_quotients, select_rows, tangent_product
 from .switches import SWITCH_ITERS
 
 
@@ -91,13 +91,7 @@ def build_sub_steps(
                 hE = ti.select(fresh, h, hE)
                 trJ = ti.select(fresh, lane_sum([JR[r * n + r, :] for r in ti.static(range(n))]), trJ)
             if ti.static(frame):
-                KR = tangent_product(JR, Qm)
-                rq = ti.Matrix.rows(
-                    [
-                        lane_sum([Qm[r * n + j, :] * KR[r * n + j, :] for r in ti.static(range(n))])
-                        for j in ti.static(range(n))
-                    ]
-                )
+                rq = rayleigh_quotients(Qm, tangent_product(JR, Qm))
         Q1 = Qm
         if ti.static(frame):
             Q1 = tangent_product(E, Qm)
@@ -324,9 +318,11 @@ def build_sub_steps(
                         lg = select_rows(adv & jumped, lg + log(nrm) - log(nrm_pre), lg)
                 zc = select_rows(adv, ti.max(zc, zq), zc)
                 multiply_norms(lgs, prod, nrm, adv, it % LOG_EVERY == 0)
-            hprev = ti.select(adv, h, hprev)
-            if ti.static(rest):  # no trapezoid open after an exact step; at rest: X stayed
-                hprev = ti.select(adv & (ex != 0), 0.0, hprev)
+            if ti.static(rest):  # no trapezoid open after an exact step
+                hprev = ti.select(adv, ti.select(ex != 0, 0.0, h), hprev)
+            else:
+                hprev = ti.select(adv, h, hprev)
+            if ti.static(rest):  # at rest: the committed sub-step left X as it was
                 same = adv
                 for r in ti.static(range(n)):
                     same &= X1[r, :] == X[r, :]

@@ -24,7 +24,7 @@ from typing import Any
 
 import taichi as ti
 
-from ..engine.lanes import lane_sum
+from ..engine.lanes import lane_sum, rayleigh_quotients
 from .base import Stepper
 from .rk4 import make_rk4_lanes
 
@@ -130,9 +130,7 @@ class RK4Rho(Stepper):
             hh = ti.select(over, h / ti.ceil(rho * h / zmax), h)
             rq = ti.Matrix.zero(ti.f64, n, W)
             if ti.static(frame):
-                for j in ti.static(range(n)):
-                    for r in ti.static(range(n)):
-                        rq[j, :] += Q[r * n + j, :] * K[r * n + j, :]
+                rq = rayleigh_quotients(Q, K)
             return hh, rq
 
         return make_rk4_lanes(model, W, frame, kinks, choose)
