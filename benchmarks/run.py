@@ -11,12 +11,14 @@ measures, in one run:
 * with ``--baseline-rev REV``: the kernel of that git revision (e.g. the unoptimised one), run
   the same way, its time and the largest change of the exponents against it, with each point's
   conditioning measured by re-running the baseline with dt changed by one ulp;
-* the **limit row** (2-/3-DOF): the same algorithm in C with one vector of points per quantity
+* the **limit row** (2-/3-/5-DOF): the same algorithm in C with one vector of points per quantity
   (8 lanes with AVX-512, 4 with AVX2: ``-march=native``) and glibc's vector
   libm (``limit/limit.c``), compiled now with the system compiler (skipped with a note when there
   is none), on the same grid and threads, run with the fixed-step rows; every row is printed as
   a ratio to it (its DOF's limit on the same grid, else the 3-DOF one), and its exponents are
-  compared with the fixed-step row's;
+  compared with the fixed-step row's, over all points and (with ``--baseline-rev``) over the
+  well-conditioned ones (the 5-DOF points are mostly ill-conditioned at T = 100 s: rounding
+  differences grow there, so only the latter comparison is meaningful for it);
 * the **straightforward Taichi kernel** (2-/3-DOF, ``limit/straight.py``: one point per thread,
   ``ti.atan2``/``ti.sin``/``ti.cos``), its time as a ratio to vlyap's.
 
@@ -228,7 +230,7 @@ def main(argv: list[str] | None = None) -> int:
         for k in range(a.repeat):
             if k > 0:
                 runs.append(child(ROOT, cache, [str(dof), method, a.threads, "run", str(out), *grid])["kernel_s"])
-            if dof in (2, 3) and method == "rk4" and limit_exe is not None:
+            if dof in (2, 3, 5) and method == "rk4" and limit_exe is not None:
                 lim_runs.append(limit_row(limit_exe, dof, nvy, nw, t_end, a.dt, n_threads, np.load(out), good))
             if dof in (2, 3) and method == "rk4" and not a.no_straight:
                 sout = work / f"straight-{row}.npy"
@@ -347,6 +349,8 @@ def format_row(r: dict) -> str:
         s += f"; NumPy {r['numpy_s_scaled']:7.1f} s ({r['speedup_vs_numpy']:5.1f}x)"
     if "limit" in r:
         s += f"; C limit {r['limit']['run_s']:6.2f} s, max |d lambda| {r['limit']['max_abs_change']:.1e}"
+        if "max_abs_change_well_conditioned" in r["limit"]:
+            s += f" (well-conditioned {r['limit']['max_abs_change_well_conditioned']:.1e})"
     if "ratio_to_limit" in r:
         s += f"; {r['ratio_to_limit']:4.2f}x the {r['limit_dof']}-DOF limit"
     if "straight" in r:

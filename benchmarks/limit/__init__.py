@@ -1,9 +1,10 @@
 """Reference implementations of vlyap's fixed-step algorithm for the benchmark's comparison rows.
 
-* ``limit.c``: the 2-/3-DOF algorithm in C, one vector of points (8 with AVX-512, 4 with AVX2)
-  per quantity, glibc's vector libm
-  (the speed limit of this algorithm on the CPU); :func:`build_limit` compiles it with the system
-  compiler at benchmark time, :func:`run_limit` runs it on the benchmark's grid.
+* ``limit.c``: the 2-/3-/5-DOF fixed-step algorithm in C (the 5-DOF model with its slip ratios
+  and combined slip, at delta = 0 without vlyap's switch landing), one vector of points (8 with
+  AVX-512, 4 with AVX2) per quantity, glibc's vector libm (the speed limit of this algorithm on
+  the CPU); :func:`build_limit` compiles it with the system compiler at benchmark time,
+  :func:`run_limit` runs it on the benchmark's grid.
 * ``straight.py``: the straightforward Taichi kernel (one point per thread, ``ti.atan2``,
   ``ti.sin``, ``ti.cos``, ``ti.log``), run in a child process by :func:`run_straight`.
 
@@ -24,10 +25,15 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
-#: the parameters limit.c reads, in its order (names of vlyap_taichi.params.PARAM_NAMES)
+#: the parameters limit.c reads, in its order (names of vlyap_taichi.params.PARAM_NAMES): the
+#: 2-/3-DOF models' (lateral magic formula), then what the 5-DOF model adds (wheel inertia and
+#: radius, drive torques, drag, longitudinal magic formula, combined-slip coefficients)
 LIMIT_PARAMS = (
     "m", "Iz", "lf", "lr", "vx_fixed", "delta", "cos_d", "sin_d", "v_eps",
     "Bfy", "Cfy", "Dfy", "Efy", "Bry", "Cry", "Dry", "Ery",
+    "J", "Re", "Tdf", "Tdr", "kx", "ky",
+    "Bfx", "Cfx", "Dfx", "Efx", "Brx", "Crx", "Drx", "Erx",
+    "rx1", "rx2", "ry1", "ry2",
 )  # fmt: skip
 CFLAGS = ("-O3", "-march=native", "-mprefer-vector-width=512", "-Wno-psabi", "-fopenmp")
 LIBS = ("-lmvec", "-lm")
