@@ -89,3 +89,45 @@ def test_substepping_lanes_equal_one_point(dof, road):
     if dof == 5 and road == "low":
         assert a[2]["kink_landings"].sum() > 0
     _compare(a, b)
+
+
+@pytest.mark.parametrize("dof", [3, 5])
+def test_rhs_in_own_block_is_the_model(dof):
+    """A model's lane f and J evaluated in a block of their own (the compile-time layout of the
+    sub-step kernels) are the model's, bit for bit, and its scalar f and J to rounding."""
+    import taichi as ti
+
+    from vlyap_taichi import backend
+    from vlyap_taichi.engine.lanes import rhs_in_own_block
+    from vlyap_taichi.models.evaluate import evaluate
+
+    backend.ensure()
+    model, W = VEHICLE_MODELS[dof], 4
+    n, P = model.n, model.n_params
+    own = rhs_in_own_block(model.rhs_jac_lanes, n, W)
+
+    @ti.kernel
+    def both(X: ti.types.ndarray(dtype=ti.f64, ndim=2), p: ti.types.ndarray(dtype=ti.f64, ndim=2),
+             out: ti.types.ndarray(dtype=ti.f64, ndim=3)):  # fmt: skip
+        for _ in range(1):
+            Xm = ti.Matrix([[X[r, lane] for lane in ti.static(range(W))] for r in ti.static(range(n))], ti.f64)
+            Pm = ti.Matrix([[p[k, lane] for lane in ti.static(range(W))] for k in ti.static(range(P))], ti.f64)
+            F, JJ = model.rhs_jac_lanes(Xm, Pm)
+            F2, JJ2 = own(Xm, Pm)
+            for lane in ti.static(range(W)):
+                for r in ti.static(range(n)):
+                    out[0, r, lane] = F[r, lane]
+                    out[1, r, lane] = F2[r, lane]
+                for r in ti.static(range(n * n)):
+                    out[0, n + r, lane] = JJ[r, lane]
+                    out[1, n + r, lane] = JJ2[r, lane]
+
+    x0, pvec, case = _points(model, "low", W, 7)
+    out = np.zeros((2, n + n * n, W))
+    both(np.ascontiguousarray(x0.T), np.ascontiguousarray(pvec[case].T), out)
+    assert np.array_equal(out[0], out[1])
+    for lane in range(W):
+        F, J = evaluate(model, x0[lane : lane + 1], pvec[case[lane]])
+        assert np.allclose(out[1, :n, lane], F[0], rtol=1e-12, atol=1e-9)
+        assert np.allclose(out[1, n:, lane], J[0].ravel(), rtol=1e-12, atol=1e-9)
+        assert np.abs(F[0]).max() > 0.1

@@ -24,7 +24,7 @@ from typing import Any
 
 import taichi as ti
 
-from .lanes import fold, select_rows, tangent_product
+from .lanes import OWN_BLOCK, const_matrix, const_vector, fold, select_rows, tangent_product
 
 #: the default bound on alpha / 2^s: there the degree-12 Taylor remainder is below 2e-14
 THETA = 0.5
@@ -109,22 +109,38 @@ def make_expm(n: int, W: int, with_vector: bool) -> Callable[..., Any]:
     def expm(A: ti.template(), b: ti.template(), theta: ti.template()):
         """e^A and phi1(A) b per lane by scaling and squaring (Higham 2005), s from
         alpha = max(||A^3||^(1/3), ||A^4||^(1/4)) (Al-Mohy & Higham 2009)."""
-        A2 = tangent_product(A, A)
-        A3 = tangent_product(A2, A)
-        A4 = tangent_product(A2, A2)
-        # log2(alpha / theta), alpha = max(||A^3||^(1/3), ||A^4||^(1/4)) (logs, not powers: cheaper)
-        la = ti.max(ti.log(ti.max(one_norm(A3), 1e-300)) / 3.0, ti.log(ti.max(one_norm(A4), 1e-300)) / 4.0)
-        s = ti.max(ti.ceil((la - ti.log(theta)) / LN2), 0.0)
-        scale = ti.pow(2.0, -s)
-        scale2 = scale * scale
-        B = scaled(scale, A)
-        B2 = scaled(scale2, A2)
-        B3 = scaled(scale2 * scale, A3)
-        B4 = scaled(scale2 * scale2, A4)
-        E = taylor(B, B2, B3, B4)
-        v = ti.Matrix.zero(ti.f64, n, W)
+        # A and b once as variables (a matrix expression passed in is otherwise formed again at
+        # each use), then each product and series in a block of its own (OWN_BLOCK: compile time)
+        Am = A
+        bm = b
+        Z = const_matrix(0.0, nn, W)
+        A2, A3, A4, B, B2, B3, B4, E = Z, Z, Z, Z, Z, Z, Z, Z
+        s = const_vector(0.0, W)
+        scale = const_vector(0.0, W)
+        if OWN_BLOCK:
+            A2 = tangent_product(Am, Am)
+        if OWN_BLOCK:
+            A3 = tangent_product(A2, Am)
+        if OWN_BLOCK:
+            A4 = tangent_product(A2, A2)
+        if OWN_BLOCK:
+            la = ti.max(ti.log(ti.max(one_norm(A3), 1e-300)) / 3.0, ti.log(ti.max(one_norm(A4), 1e-300)) / 4.0)
+            s = ti.max(ti.ceil((la - ti.log(theta)) / LN2), 0.0)
+            scale = ti.pow(2.0, -s)
+        if OWN_BLOCK:
+            scale2 = scale * scale
+            B = scaled(scale, Am)
+            B2 = scaled(scale2, A2)
+        if OWN_BLOCK:
+            scale2 = scale * scale
+            B3 = scaled(scale2 * scale, A3)
+            B4 = scaled(scale2 * scale2, A4)
+        if OWN_BLOCK:
+            E = taylor(B, B2, B3, B4)
+        v = const_matrix(0.0, n, W)
         if ti.static(with_vector):
-            v = phi1_taylor(B, B2, B3, B4, scaled(scale, b))
+            if OWN_BLOCK:
+                v = phi1_taylor(B, B2, B3, B4, scaled(scale, bm))
         si = ti.cast(s, ti.i32)
         smax = si[0]
         for lane in ti.static(range(1, W)):
@@ -153,8 +169,8 @@ def make_expm_compact(n: int, W: int) -> Callable[..., Any]:
     def expm_compact(A: ti.template()):
         """e^A per lane by scaling (||A||_1 halved to THETA) and squaring, Taylor-Horner inside."""
         norm = one_norm(A)
-        s = ti.Vector.zero(ti.i32, W)
-        scale = ti.Vector([1.0 for _ in ti.static(range(W))], ti.f64)
+        s = const_vector(0, W, ti.i32)
+        scale = const_vector(1.0, W)
         # (comparisons give 1-bit lanes: cast before summing them)
         big = ti.cast(norm * scale > THETA, ti.i32)
         more = ti.cast(big.sum() > 0, ti.i32)

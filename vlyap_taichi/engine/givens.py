@@ -42,7 +42,8 @@ def make_frame_step(n: int, W: int) -> Callable[..., Any]:
     @ti.func
     def frame_coordinates(JJ: ti.template(), Q: ti.template()):
         """B = Q^T J Q [1/s] per lane: the Jacobian in the frame's orthonormal coordinates."""
-        return transpose_product(Q, tangent_product(JJ, Q))
+        K = tangent_product(JJ, Q)
+        return transpose_product(Q, K)
 
     @ti.func
     def frame_step(Q: ti.template(), M: ti.template(), htr: ti.template()):

@@ -64,7 +64,7 @@ from .accumulators import (  # noqa: F401  (the layout, used through this module
     single,
 )
 from .fixed_steps import build_fixed_steps
-from .lanes import gather_col, gather_cols, gather_frame, gather_params
+from .lanes import OWN_BLOCK, const_matrix, const_vector, gather_col, gather_cols, gather_frame, gather_params
 from .sub_steps import build_sub_steps
 from .switches import make_switching
 
@@ -148,7 +148,7 @@ def build_advance(model: Any, stepper: Any, W: int, frame: bool = True, switches
                 # the parameters with each switch's frozen side appended (0 where none is frozen)
                 Pe = extend(Pm, X, iacc, pt, ti.Vector([salt != 0 for _ in ti.static(range(W))], ti.i32))
                 nsw = gather_col(iacc, pt, I_NSWITCH)
-                Qm = ti.Matrix.zero(ti.f64, nn, W)
+                Qm = const_matrix(0.0, nn, W)
                 if ti.static(frame):
                     Qm = gather_frame(Q, pt, n)
                 live = alive  # the lanes whose point this thread stores back
@@ -158,37 +158,38 @@ def build_advance(model: Any, stepper: Any, W: int, frame: bool = True, switches
                 hmin = gather_col(facc, pt, HMc)
                 flips = gather_col(iacc, pt, I_FLIPS)
                 nrk = gather_col(iacc, pt, I_NRK)
-                st = ti.Vector.zero(ti.i32, W)
-                failed_at = ti.Vector([-1 for _ in ti.static(range(W))], ti.i32)
-                done = ti.Vector.zero(ti.i32, W)
+                st = const_vector(0, W, ti.i32)
+                failed_at = const_vector(-1, W, ti.i32)
+                done = const_vector(0, W, ti.i32)
                 if ti.static(not substeps):
                     drive(facc, pt, live, X, Qm, Pe, C, aux, lg, tr, vmin, hmin, flips, nrk, nsw, done, alive,
                           failed_at, st, step0, nsteps, renorm, dt, big)  # fmt: skip
                 else:
                     drive(facc, pt, live, X, Qm, Pe, C, aux, lg, tr, vmin, hmin, flips, nrk, nsw, done, alive,
                           failed_at, st, iacc, target, max_sub, nbis, dt, big)  # fmt: skip
-                put_cols(x, pt, live, 0, X)
-                if ti.static(switched):
+                if OWN_BLOCK:  # the stores in a block of their own, beside the step loop's (compile time)
+                    put_cols(x, pt, live, 0, X)
+                    if ti.static(switched):
+                        for lane in ti.static(range(W)):
+                            if live[lane]:
+                                iacc[pt[lane], I_NSWITCH] = nsw[lane]
+                                for j in ti.static(range(ns)):
+                                    iacc[pt[lane], N_INT + j] = ti.cast(Pe[P + j, lane], ti.i64)
+                    put_cols(facc, pt, live, B_ACC, lg)
                     for lane in ti.static(range(W)):
                         if live[lane]:
-                            iacc[pt[lane], I_NSWITCH] = nsw[lane]
-                            for j in ti.static(range(ns)):
-                                iacc[pt[lane], N_INT + j] = ti.cast(Pe[P + j, lane], ti.i64)
-                put_cols(facc, pt, live, B_ACC, lg)
-                for lane in ti.static(range(W)):
-                    if live[lane]:
-                        i = pt[lane]
-                        if ti.static(frame):
-                            for r in ti.static(range(nn)):
-                                Q[i, r // n, r % n] = Qm[r, lane]
-                        facc[i, TRc] = tr[lane]
-                        facc[i, VMc] = vmin[lane]
-                        facc[i, HMc] = hmin[lane]
-                        iacc[i, I_DONE] += done[lane]
-                        iacc[i, I_FLIPS] = flips[lane]
-                        iacc[i, I_NRK] = nrk[lane]
-                        if st[lane] != 0:
-                            status[i] = st[lane]
-                            iacc[i, I_FAIL] = failed_at[lane]
+                            i = pt[lane]
+                            if ti.static(frame):
+                                for r in ti.static(range(nn)):
+                                    Q[i, r // n, r % n] = Qm[r, lane]
+                            facc[i, TRc] = tr[lane]
+                            facc[i, VMc] = vmin[lane]
+                            facc[i, HMc] = hmin[lane]
+                            iacc[i, I_DONE] += done[lane]
+                            iacc[i, I_FLIPS] = flips[lane]
+                            iacc[i, I_NRK] = nrk[lane]
+                            if st[lane] != 0:
+                                status[i] = st[lane]
+                                iacc[i, I_FAIL] = failed_at[lane]
 
     return advance

@@ -49,8 +49,18 @@ def lanes_for(n: int) -> int:
     return min(LANES.get(n, DEFAULT_LANES), vd)
 
 
+#: ``if OWN_BLOCK:`` puts a piece of a lane function into a block of its own (a constant branch
+#: that LLVM folds away). Taichi 1.7's IR passes (AST lowering, scalarisation, constant folding)
+#: rewrite a statement by walking its whole enclosing block, nested blocks included, so a kernel
+#: whose big pieces share one block compiles in time quadratic in its size; each piece in a block
+#: of its own, beside the others rather than inside them, keeps those walks short (the 5-DOF
+#: ``exp-midpoint`` kernel: 217 s -> 18 s cold, the same numbers; benchmarks/README.md). The
+#: values a piece leaves are declared before its block.
+OWN_BLOCK = 1
+
 # fold is called from ti.funcs on purpose (a plain Python function, evaluated at trace time)
-warnings.filterwarnings("ignore", message='.*Calling non-taichi function "fold"', category=SyntaxWarning)
+for _name in ("fold", "const_matrix", "const_vector"):
+    warnings.filterwarnings("ignore", message=f'.*Calling non-taichi function "{_name}"', category=SyntaxWarning)
 
 
 def fold(terms: list[Any]) -> Any:
@@ -80,6 +90,41 @@ def stack(parts: ti.template()):
 def part(v: ti.template(), k: ti.template(), W: ti.template()):
     """Lanes k W .. (k + 1) W - 1 of a stacked lane vector v: the k-th part given to :func:`stack`."""
     return ti.Vector([v[k * W + i] for i in ti.static(range(W))])
+
+
+def const_matrix(value: float, rows: int, W: int, dtype: Any = ti.f64) -> Any:
+    """A (rows, W) lane matrix of the constant ``value`` (float64 or int32): plain Python at trace
+    time, so no cast per entry is left for the compiler to fold (``ti.Matrix.zero``, ``one`` and a
+    ``dtype`` cast each entry, and each fold walks the enclosing block: :data:`OWN_BLOCK`)."""
+    if dtype not in (ti.f64, ti.i32):
+        raise TypeError(f"const_matrix: float64 or int32, not {dtype}")
+    v = float(value) if dtype == ti.f64 else int(value)
+    with warnings.catch_warnings():  # Taichi's advice against matrices of > 32 entries: these are lanes
+        warnings.filterwarnings("ignore", message=".*entries are not suggested", category=UserWarning)
+        return ti.Matrix([[v] * W for _ in range(rows)])
+
+
+def const_vector(value: float, W: int, dtype: Any = ti.f64) -> Any:
+    """The lane vector (W,) of the constant ``value`` (float64 or int32), as :func:`const_matrix`."""
+    if dtype not in (ti.f64, ti.i32):
+        raise TypeError(f"const_vector: float64 or int32, not {dtype}")
+    return ti.Vector([float(value) if dtype == ti.f64 else int(value)] * W)
+
+
+def rhs_in_own_block(rhs: Any, n: int, W: int) -> Any:
+    """The lane ``ti.func`` ``(X, P) -> (f, J)`` of a model's ``rhs`` evaluated in a block of its
+    own (:data:`OWN_BLOCK`): for steps whose kernel holds much more than the model."""
+
+    @ti.func
+    def rhs_own_block(X: ti.template(), P: ti.template()):
+        """f (n, W) and J (n*n, W) of the model, in a block of their own."""
+        F = const_matrix(0.0, n, W)
+        JJ = const_matrix(0.0, n * n, W)
+        if OWN_BLOCK:
+            F, JJ = rhs(X, P)
+        return F, JJ
+
+    return rhs_own_block
 
 
 @ti.func

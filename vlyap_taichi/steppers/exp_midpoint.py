@@ -46,7 +46,7 @@ import taichi as ti
 
 from ..engine.expm import make_expm, matvec
 from ..engine.givens import make_frame_step
-from ..engine.lanes import axpy_rows, fold, select_rows
+from ..engine.lanes import OWN_BLOCK, axpy_rows, const_matrix, const_vector, fold, rhs_in_own_block, select_rows
 from .base import Stepper
 from .rk4_rho import RK4Rho, make_spectral_bound
 
@@ -133,7 +133,7 @@ class ExpMidpoint(Stepper):
     def build(self, model: Any, W: int, frame: bool, kinks: bool) -> Callable[..., Any]:
         n = model.n
         vi = model.speed_index
-        rhs = model.rhs_jac_lanes
+        rhs = rhs_in_own_block(model.rhs_jac_lanes, n, W)
         branch = model.kink_branch_lanes
         expm_phi = make_expm(n, W, True)
         frame_coordinates, frame_step = make_frame_step(n, W)
@@ -223,7 +223,7 @@ class ExpMidpoint(Stepper):
             divided by 1 + h max(0, -J_ii) / 2 as the flow damps it along a stiff diagonal mode (the
             wheel spins); max_i w_i |e_i| / (1 + |x_i|), w = C[10:10 + n] the states' weights."""
             r = F0 - F - matvec(JJ, axpy_rows(X, -1.0, Xm))
-            err = ti.Vector.zero(ti.f64, W)
+            err = const_vector(0.0, W)
             for i in ti.static(range(n)):
                 damp = 1.0 + 0.5 * hh * ti.max(-JJ[i * n + i, :], 0.0)
                 err = ti.max(err, C[10 + i] * ti.abs(r[i, :]) * (hh / 3.0) / (damp * (1.0 + ti.abs(X[i, :]))))
@@ -242,15 +242,15 @@ class ExpMidpoint(Stepper):
             values), and one augmented exponential serves all lanes once every lane is accepted."""
             tol, theta = C[5], C[6]
             trials = ti.max(ti.cast(C[7], ti.i32), 1)
-            F0 = ti.Matrix.zero(ti.f64, n, W)
+            F0 = const_matrix(0.0, n, W)
             Xs = X
             X1 = X
             Q1 = Q
-            tr = ti.Vector.zero(ti.f64, W)
+            tr = const_vector(0.0, W)
             hh = h
             hm = h
-            kinked = ti.Vector.zero(ti.i32, W)
-            pend = ti.Vector([1 for _ in ti.static(range(W))], ti.i32)
+            kinked = const_vector(0, W, ti.i32)
+            pend = const_vector(1, W, ti.i32)
             for it in range(1 + trials):
                 F, JJ = rhs(Xs, P)  # a lane whose step is accepted keeps xm: the same f, J again
                 if it == 0:
@@ -266,11 +266,17 @@ class ExpMidpoint(Stepper):
                         tr = hh * fold([JJ[r * n + r, :] for r in ti.static(range(n))])
                         hm = hh
                         if ti.static(frame):  # in the frame's coordinates: B = Q^T J Q, Q^T c
-                            E, d = expm_phi(
-                                scaled(hh, frame_coordinates(JJ, Q)), scaled(hh, transpose_matvec(Q, c)), theta
-                            )
-                            X1 = X + matvec(Q, d)
-                            Q1 = frame_step(Q, E, tr)
+                            # B, c, the exponential and the frame step each in a block of its own (compile time)
+                            Bh = const_matrix(0.0, n * n, W)
+                            ch = const_matrix(0.0, n, W)
+                            if OWN_BLOCK:
+                                Bh = scaled(hh, frame_coordinates(JJ, Q))
+                                ch = scaled(hh, transpose_matvec(Q, c))
+                            E, d = expm_phi(Bh, ch, theta)
+                            if OWN_BLOCK:
+                                X1 = X + matvec(Q, d)
+                            if OWN_BLOCK:
+                                Q1 = frame_step(Q, E, tr)
                         else:
                             _E, d = expm_phi(scaled(hh, JJ), scaled(hh, c), theta)
                             X1 = X + d
@@ -283,7 +289,8 @@ class ExpMidpoint(Stepper):
                 if pend.sum() == 0:
                     break
                 # the first prediction, or again with the shortened step where it was not accepted
-                Xs = select_rows(pend, predict(X, F0, JJ, hh), Xs)
-            return X1, Q1, tr, hm, ti.Matrix.zero(ti.f64, n, W), kinked
+                if OWN_BLOCK:
+                    Xs = select_rows(pend, predict(X, F0, JJ, hh), Xs)
+            return X1, Q1, tr, hm, const_matrix(0.0, n, W), kinked
 
         return exp_midpoint_step

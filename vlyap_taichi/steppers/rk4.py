@@ -12,7 +12,7 @@ from typing import Any
 
 import taichi as ti
 
-from ..engine.lanes import axpy_rows, lane_sum, tangent_product
+from ..engine.lanes import axpy_rows, lane_sum, rhs_in_own_block, tangent_product
 from .base import Stepper
 
 
@@ -28,6 +28,8 @@ def make_rk4_lanes(
         rhs = model.rhs_jac_lanes_substeps  # sub-steps: the model's code form for them
     branch = model.kink_branch_lanes
     adaptive = choose is not None
+    if adaptive:  # the sub-step driver's kernel is much bigger than the model: its own block
+        rhs = rhs_in_own_block(rhs, n, W)
 
     @ti.func
     def no_tangent(JJ: ti.template(), Qs: ti.template()):

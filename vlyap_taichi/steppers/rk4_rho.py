@@ -24,7 +24,7 @@ from typing import Any
 
 import taichi as ti
 
-from ..engine.lanes import lane_sum, rayleigh_quotients
+from ..engine.lanes import OWN_BLOCK, const_matrix, lane_sum, rayleigh_quotients
 from .base import Stepper
 from .rk4 import make_rk4_lanes
 
@@ -96,12 +96,13 @@ class RK4Rho(Stepper):
         @ti.func
         def energy_scaling(Pm: ti.template()):
             """Sc (n*n, W): s_r / s_c with s = sqrt of the model's generalised inertia (1 without)."""
-            Sc = ti.Matrix.one(ti.f64, nn, W)
+            Sc = const_matrix(1.0, nn, W)
             if ti.static(has_inertia):
-                for lane in ti.static(range(W)):
-                    sq = ti.sqrt(inertia(ti.Vector([Pm[k, lane] for k in ti.static(range(P))], ti.f64)))
-                    for k in ti.static(range(nn)):
-                        Sc[k, lane] = sq[k // n] / sq[k % n]
+                if OWN_BLOCK:
+                    for lane in ti.static(range(W)):
+                        sq = ti.sqrt(inertia(ti.Vector([Pm[k, lane] for k in ti.static(range(P))], ti.f64)))
+                        for k in ti.static(range(nn)):
+                            Sc[k, lane] = sq[k // n] / sq[k % n]
             return Sc
 
         return energy_scaling
