@@ -20,14 +20,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+from run import child as run_child
+from run import export_revision
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -52,23 +52,8 @@ print(json.dumps(res))
 
 
 def child(code_dir: Path, cache: Path, args: list[str]) -> dict:
-    """CHILD in a new process against the package in ``code_dir`` with the offline cache ``cache``."""
-    env = dict(os.environ, PYTHONPATH=str(code_dir), TI_OFFLINE_CACHE_FILE_PATH=str(cache))
-    env.pop("TI_OFFLINE_CACHE", None)
-    p = subprocess.run(
-        [sys.executable, "-c", CHILD, *args], env=env, capture_output=True, text=True, cwd=tempfile.gettempdir()
-    )
-    if p.returncode != 0:
-        raise RuntimeError(f"benchmark child failed ({args}):\n{p.stderr[-3000:]}")
-    return json.loads(p.stdout.strip().splitlines()[-1])
-
-
-def export_revision(rev: str, dest: Path) -> Path:
-    """``git archive`` of ``rev`` unpacked into ``dest``."""
-    dest.mkdir(parents=True, exist_ok=True)
-    arc = subprocess.run(["git", "-C", str(ROOT), "archive", rev], check=True, capture_output=True).stdout
-    subprocess.run(["tar", "-x", "-C", str(dest)], input=arc, check=True)
-    return dest
+    """This module's CHILD in a new process (:func:`run.child`)."""
+    return run_child(code_dir, cache, args, CHILD)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -68,12 +68,13 @@ print(json.dumps(res))
 """
 
 
-def child(code_dir: Path, cache: Path, args: list[str]) -> dict:
-    """Run CHILD in a new process against the package in ``code_dir`` with the offline cache ``cache``."""
+def child(code_dir: Path, cache: Path, args: list[str], code: str = CHILD) -> dict:
+    """Run ``code`` (CHILD) in a new process against the package in ``code_dir`` with the offline
+    cache ``cache``; returns the JSON object it prints last."""
     env = dict(os.environ, PYTHONPATH=str(code_dir), TI_OFFLINE_CACHE_FILE_PATH=str(cache))
     env.pop("TI_OFFLINE_CACHE", None)
     p = subprocess.run(
-        [sys.executable, "-c", CHILD, *args], env=env, capture_output=True, text=True, cwd=tempfile.gettempdir()
+        [sys.executable, "-c", code, *args], env=env, capture_output=True, text=True, cwd=tempfile.gettempdir()
     )
     if p.returncode != 0:
         raise RuntimeError(f"benchmark child failed ({args}):\n{p.stderr[-3000:]}")

@@ -115,10 +115,11 @@ static inline void magic(vd x, const par_t *p, int ax, vd *Y, vd *dY) {
     magic_coef(x, p->B[ax], p->C[ax], p->D[ax], p->E[ax], Y, dY);
 }
 
-/* f and J (row-major n x n) of the n = 2 or 3 model for W lanes */
-static inline __attribute__((always_inline)) void rhs(int n, const vd *X, const par_t *p, vd *F, vd *J) {
-    vd vy = X[0], w = X[1];
-    vd vx = n == 3 ? X[2] : bc(p->vx);
+/* the slip angles of eq. (7) (sgn(v_xf), sgn(vx) factors, the floor v~x = sgn(vx) v_eps where
+ * |vx| < v_eps), the front wheel's speed v_xf along its axis (eq. 6) and the angles' gradients
+ * over (vy, w, vx) */
+static inline __attribute__((always_inline)) void slip_angles(vd vy, vd w, vd vx, const par_t *p, vd *af, vd *ar,
+                                                              vd *vxf_out, vd *daf, vd *dar) {
     vd lf = bc(p->lf), lr = bc(p->lr), cd = bc(p->cd), sd = bc(p->sd), eps = bc(p->veps);
     vl small = vabs(vx) < eps;
     vd vt = sel(small, with_sign_of(eps, vx), vx);
@@ -127,9 +128,20 @@ static inline __attribute__((always_inline)) void rhs(int n, const vd *X, const 
     vd uf = (vy + lf * w) / vt, ur = (vy - lr * w) / vt;
     vd gf = with_sign_of(1.0 / ((1.0 + uf * uf) * vt), vxf);
     vd gr = with_sign_of(1.0 / ((1.0 + ur * ur) * vt), vx);
-    vd af = with_sign_of(p->delta - vatan(uf), vxf);
-    vd ar = with_sign_of(-vatan(ur), vx);
-    vd daf[3] = {-gf, -gf * lf, gf * uf * dvt}, dar[3] = {-gr, gr * lr, gr * ur * dvt};
+    *af = with_sign_of(p->delta - vatan(uf), vxf);
+    *ar = with_sign_of(-vatan(ur), vx);
+    *vxf_out = vxf;
+    daf[0] = -gf, daf[1] = -gf * lf, daf[2] = gf * uf * dvt;
+    dar[0] = -gr, dar[1] = gr * lr, dar[2] = gr * ur * dvt;
+}
+
+/* f and J (row-major n x n) of the n = 2 or 3 model for W lanes */
+static inline __attribute__((always_inline)) void rhs(int n, const vd *X, const par_t *p, vd *F, vd *J) {
+    vd vy = X[0], w = X[1];
+    vd vx = n == 3 ? X[2] : bc(p->vx);
+    vd lf = bc(p->lf), lr = bc(p->lr), cd = bc(p->cd), sd = bc(p->sd);
+    vd af, ar, vxf, daf[3], dar[3];
+    slip_angles(vy, w, vx, p, &af, &ar, &vxf, daf, dar);
     vd Fsf, kf, Fsr, kr;
     magic(af, p, 0, &Fsf, &kf);
     magic(ar, p, 1, &Fsr, &kr);
@@ -215,20 +227,12 @@ static inline __attribute__((always_inline)) void grad2(vd c1, const vd *g1, uns
 /* f = [dvy/dt, dw/dt, dvx/dt, dwf/dt, dwr/dt] of eq. (3) and J (row-major 5 x 5) for W lanes */
 static inline __attribute__((always_inline)) void rhs5(const vd *X, const par_t *p, vd *F, vd *J) {
     vd vy = X[0], w = X[1], vx = X[2], wf = X[3], wr = X[4];
-    vd lf = bc(p->lf), lr = bc(p->lr), cd = bc(p->cd), sd = bc(p->sd), eps = bc(p->veps);
+    vd lf = bc(p->lf), lr = bc(p->lr), cd = bc(p->cd), sd = bc(p->sd);
     vd im = bc(p->inv_m), iz = bc(p->inv_iz), Re = bc(p->re), kx = bc(p->kx), ky = bc(p->ky);
-    /* slip angles (eq. 7) and their gradients, as the 2-/3-DOF rhs: sgn(v_xf), sgn(vx) factors,
-     * the floor v~x = sgn(vx) v_eps where |vx| < v_eps */
-    vd vxf = vx * cd + (vy + lf * w) * sd;  /* the front wheel's speed along its axis, eq. (6) */
-    vl small = vabs(vx) < eps;
-    vd vt = sel(small, with_sign_of(eps, vx), vx);
-    vd dvt = sel(small, bc(0.0), bc(1.0));
-    vd uf = (vy + lf * w) / vt, ur = (vy - lr * w) / vt;
-    vd gf = with_sign_of(1.0 / ((1.0 + uf * uf) * vt), vxf);
-    vd gr = with_sign_of(1.0 / ((1.0 + ur * ur) * vt), vx);
-    vd af = with_sign_of(p->delta - vatan(uf), vxf);
-    vd ar = with_sign_of(-vatan(ur), vx);
-    vd daf[5] = {-gf, -gf * lf, gf * uf * dvt}, dar[5] = {-gr, gr * lr, gr * ur * dvt};
+    /* slip angles (eq. 7) and their gradients over (vy, w, vx), as the 2-/3-DOF rhs */
+    vd af, ar, vxf, daf[5], dar[5];
+    slip_angles(vy, w, vx, p, &af, &ar, &vxf, daf, dar);
+    daf[3] = daf[4] = dar[3] = dar[4] = bc(0.0);
     /* slip ratios (eq. 5) at the wheel-centre speeds v_xf (front) and vx (rear) */
     vd kf, dkf_dw, dkf_dv, kr, dkr_dw, dkr_dv;
     slip_ratio(wf, vxf, p, &kf, &dkf_dw, &dkf_dv);
