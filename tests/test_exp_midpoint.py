@@ -132,7 +132,7 @@ def one_step(model: Model, x0: np.ndarray, p: np.ndarray, h: float) -> tuple[np.
     one = dataclasses.replace(EXPM, kink_bisections=0, tol=np.inf)  # one sub-step: no error control
     run = LyapunovRun(model, x0, p, dt=h, integrator=one, lanes=False)
     run.advance(1)
-    first_log = run._facc.to_numpy()[:, K.block(model.n, K.F_GS)]  # ln of the first Gram-Schmidt norm
+    first_log = run._from_kernel(run._facc)[:, K.block(model.n, K.F_GS)]  # ln of the first Gram-Schmidt norm
     return run.state(), run.frame_now()[:, :, 0] * np.exp(first_log)[:, None]
 
 

@@ -1,6 +1,7 @@
 """The shortened debug information of Taichi's front end: in effect on the pinned Taichi, and an
 error in a kernel still names its file, line and function."""
 
+import functools
 import inspect
 
 import pytest
@@ -37,3 +38,34 @@ def test_full_debug_info_on_request(monkeypatch):
     monkeypatch.setenv("VLYAP_TAICHI_DEBUG_INFO", "full")
     monkeypatch.setattr(frontend, "_applied", {})
     assert frontend.short_debug_info() is False
+
+
+def _make_closure(k):
+    def closure(x):
+        return x + k
+
+    return closure
+
+
+def test_sources_are_read_once_per_code_object():
+    from taichi.lang import kernel_impl
+
+    assert frontend.cached_sources() is True
+    assert hasattr(kernel_impl.getsourcelines, "uncached") and hasattr(kernel_impl.getsourcefile, "uncached")
+    # the text Taichi parses is what inspect reads
+    assert kernel_impl.getsourcelines(_make_closure) == inspect.getsourcelines(_make_closure)
+    reads = []
+
+    def reader(obj):
+        reads.append(obj)
+        return inspect.getsourcelines(obj)
+
+    cached = frontend._per_code_object(reader)
+    a, b = _make_closure(1), _make_closure(2)  # one def: one code object
+    first = cached(a)
+    first[0].append("changed by a caller")
+    assert cached(b) == inspect.getsourcelines(a) and len(reads) == 1
+    no_code = functools.partial(_make_closure, 3)  # no __code__: read every time
+    with pytest.raises(TypeError):
+        cached(no_code)
+    assert len(reads) == 2

@@ -12,7 +12,7 @@ os.environ.setdefault("TI_LOG_LEVEL", "warn")
 import taichi as ti  # noqa: E402
 
 from .engine.lanes import vector_doubles  # noqa: E402
-from .frontend import short_debug_info  # noqa: E402
+from .frontend import cached_sources, short_debug_info  # noqa: E402
 
 ARCHS = ("cpu", "cuda", "vulkan", "auto")
 _state: dict[str, object] = {}
@@ -67,6 +67,7 @@ def init(arch: str = "cpu", threads: int | None = None) -> str:
             raise BackendError(f"threads must be >= 1, got {threads}")
         kwargs["cpu_max_num_threads"] = threads
     short_debug_info()  # a cheaper front end (:mod:`vlyap_taichi.frontend`)
+    cached_sources()
     target = {"cpu": ti.cpu, "cuda": ti.cuda, "vulkan": ti.vulkan, "auto": ti.gpu}[arch]
     with contextlib.redirect_stdout(sys.stderr):  # ti.init prints a banner to stdout
         ti.init(arch=target, **kwargs)

@@ -10,11 +10,18 @@ the 2- and 3-DOF fixed-step kernels 1.34 / 1.46-1.61 s with it, 0.72-0.97 / 0.84
 message (file, line, function), so an error in a kernel still names where it is; the compiled code
 and its cache key do not depend on it. ``VLYAP_TAICHI_DEBUG_INFO=full`` keeps Taichi's own. Applied
 only to the pinned Taichi version, whose internals it replaces.
+
+The same front end reads and tokenises a ``ti.func``'s source again at every call it inlines
+(``_get_tree_and_ctx``: 189 calls in the 5-DOF fixed-step kernel, 0.08 s of its 1.1 s warm
+compile). :func:`cached_sources` keeps what ``getsourcelines`` and ``getsourcefile`` returned for
+each function's code object, so each is read once per process; the text Taichi parses is the same.
 """
 
 from __future__ import annotations
 
+import functools
 import os
+from collections.abc import Callable
 from typing import Any
 
 import taichi as ti
@@ -43,4 +50,42 @@ def short_debug_info() -> bool:
         if on:
             ctx.get_pos_info = _position
     _applied["on"] = on
+    return on
+
+
+def _per_code_object(read: Callable[[Any], Any]) -> Callable[[Any], Any]:
+    """``read(obj)`` remembered per code object of ``obj`` (closures of one ``def`` share it;
+    a reloaded module has new ones); objects without one are read each time."""
+    seen: dict[Any, Any] = {}
+
+    @functools.wraps(read)
+    def cached(obj: Any) -> Any:
+        code = getattr(obj, "__code__", None)
+        if code is None:
+            return read(obj)
+        if code not in seen:
+            seen[code] = read(obj)
+        got = seen[code]
+        return (list(got[0]), got[1]) if isinstance(got, tuple) else got
+
+    cached.uncached = read  # type: ignore[attr-defined]
+    return cached
+
+
+def cached_sources() -> bool:
+    """Read each ``ti.func``'s source once per process instead of at every inlined call; returns
+    whether it is in effect (on the pinned Taichi version only)."""
+    if "sources" in _applied:
+        return _applied["sources"]
+    on = tuple(ti.__version__) == PATCHED_VERSION
+    if on:
+        from taichi.lang import kernel_impl
+
+        names = ("getsourcelines", "getsourcefile")
+        on = all(callable(getattr(kernel_impl, n, None)) for n in names)
+        if on:
+            for n in names:
+                if not hasattr(getattr(kernel_impl, n), "uncached"):
+                    setattr(kernel_impl, n, _per_code_object(getattr(kernel_impl, n)))
+    _applied["sources"] = on
     return on

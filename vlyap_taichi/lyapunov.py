@@ -5,8 +5,8 @@ Swinney & Vastano, Physica D 16 (1985) 285 (the paper's "Wolf method", its eq. 9
 orthonormal tangent frame Q with the state, integrate Q' = J(x) Q, re-orthonormalise by modified
 Gram-Schmidt and accumulate the logs of the norms; exponent i = accumulated log_i / elapsed time.
 The step loop is :mod:`vlyap_taichi.engine.kernel` (W points per Taichi thread); state, frame and
-accumulators live in device arrays between chunked launches, so callers get progress and
-intermediate spectra.
+accumulators live between chunked launches in the kernel's arrays (NumPy memory on the CPU,
+Taichi ndarrays on GPUs), so callers get progress and intermediate spectra.
 
 Two levels, as in ChaosTools.jl: :class:`LyapunovRun` is the reusable object (advance, snapshot,
 status); :func:`lyapunov_spectrum` is the one call for the common case.
@@ -29,6 +29,10 @@ from .engine.lanes import lanes_for
 from .models.base import Model
 from .models.evaluate import evaluate
 from .steppers import STEPPERS, Stepper
+
+#: on the CPU the kernel works on NumPy arrays directly (Taichi passes their memory: no copy kernel
+#: to compile and launch per array); False keeps ``ti.ndarray`` device arrays there too, as on GPUs
+HOST_ARRAYS = True
 
 STATUS_OK = 0
 STATUS_NONFINITE = 1
@@ -144,7 +148,8 @@ class LyapunovRun:
     kernel_seconds: float = field(default=0.0, init=False)
 
     def __post_init__(self) -> None:
-        backend.ensure()
+        arch = backend.ensure()
+        self._on_host = HOST_ARRAYS and arch == "cpu"
         self.integrator = get_stepper(self.integrator)
         n = self.model.n
         x0 = np.ascontiguousarray(self.x0, dtype=np.float64)
@@ -176,9 +181,7 @@ class LyapunovRun:
 
         def nd(dtype: Any, shape: tuple[int, ...], init: np.ndarray | float) -> Any:
             np_dtype = {ti.f64: np.float64, ti.i32: np.int32, ti.i64: np.int64}[dtype]
-            a = ti.ndarray(dtype, shape)
-            a.from_numpy(np.ascontiguousarray(np.broadcast_to(np.asarray(init, np_dtype), shape)))
-            return a
+            return self._to_kernel(np.broadcast_to(np.asarray(init, np_dtype), shape), dtype)
 
         vi = self.model.speed_index
         facc = np.zeros((N, K.float_columns(n)))
@@ -202,7 +205,26 @@ class LyapunovRun:
         cfg_f = np.array([self.dt, self.escape, *self.integrator.constants(self.model)], np.float64)
         self._cfg_f = nd(ti.f64, cfg_f.shape, cfg_f)
         self._cfg_i = np.array([0, 0, self.renorm, max_sub, nbis, int(self.saltation)], np.int32)
-        self._cfg_nd = ti.ndarray(ti.i32, (K.N_CFG_I,))
+        self._cfg_nd = self._to_kernel(self._cfg_i, ti.i32)
+
+    def _to_kernel(self, a: np.ndarray, dtype: Any) -> Any:
+        """An array the kernel reads and writes, holding a copy of ``a``: C-ordered NumPy memory on
+        the CPU (Taichi passes its pointer; no copy kernel, nothing to compile), else a device
+        ``ti.ndarray``."""
+        a = np.array(a, order="C", copy=True)
+        if self._on_host:
+            return a
+        d = ti.ndarray(dtype, a.shape)
+        d.from_numpy(a)
+        return d
+
+    @staticmethod
+    def _from_kernel(a: Any) -> np.ndarray:
+        """A NumPy copy of a kernel array (:meth:`_to_kernel`), after every launch has finished."""
+        if isinstance(a, np.ndarray):
+            ti.sync()
+            return a.copy()
+        return a.to_numpy()
 
     @property
     def t(self) -> float:
@@ -211,14 +233,16 @@ class LyapunovRun:
 
     def status(self) -> np.ndarray:
         """Per-point status (N,): 0 ok, else the code of :data:`STATUS_TEXT` the point failed with."""
-        return self._status_nd.to_numpy()
+        return self._from_kernel(self._status_nd)
 
     def _launch(self, idx: np.ndarray, nsteps: int) -> None:
-        ids = ti.ndarray(ti.i32, (max(len(idx), 1),))
-        ids.from_numpy(np.ascontiguousarray(idx if len(idx) else [0], np.int32))
+        ids = self._to_kernel(np.asarray(idx if len(idx) else [0], np.int32), ti.i32)
         self._cfg_i[K.C_STEP0] = self.steps
         self._cfg_i[K.C_NSTEPS] = nsteps
-        self._cfg_nd.from_numpy(self._cfg_i)
+        if self._on_host:
+            self._cfg_nd[:] = self._cfg_i
+        else:
+            self._cfg_nd.from_numpy(self._cfg_i)
         self._kernel(
             self._x,
             self._Q,
@@ -240,7 +264,7 @@ class LyapunovRun:
         take the exact propagator at rest); results do not depend on the grouping."""
         live = np.flatnonzero(self.status() == STATUS_OK).astype(np.int32)
         if self._lanes and self._substeps:
-            iacc = self._iacc.to_numpy()
+            iacc = self._from_kernel(self._iacc)
             nrk = iacc[:, K.I_NRK]
             if self._order is not None:
                 live = live[np.argsort(-(nrk - self._order)[live], kind="stable")]
@@ -274,7 +298,7 @@ class LyapunovRun:
         status = self.status()
         T = self.steps * self.dt
         n = self.model.n
-        facc = self._facc.to_numpy()
+        facc = self._from_kernel(self._facc)
         acc = facc[:, _cols(n, K.F_ACC)]
         if not self.tangent:
             logs = np.full((self.N, n), np.nan)
@@ -289,7 +313,7 @@ class LyapunovRun:
         else:
             logs = acc + np.log(facc[:, _cols(n, K.F_PEND)])
             if self.renorm > 1:
-                logs = logs + _pending_logs(self._Q.to_numpy())
+                logs = logs + _pending_logs(self._from_kernel(self._Q))
         with np.errstate(invalid="ignore", divide="ignore"):
             spec = logs / T / math.log(self.log_base) if T > 0 else np.full_like(logs, np.nan)
             spec = -np.sort(-spec, axis=1)
@@ -302,8 +326,8 @@ class LyapunovRun:
 
     def _rayleigh(self) -> np.ndarray:
         """q_j^T J(x) q_j of every point's current frame columns (N, n)."""
-        x, Q = self._x.to_numpy(), self._Q.to_numpy()
-        params, case = self._params.to_numpy(), self._case.to_numpy()
+        x, Q = self._from_kernel(self._x), self._from_kernel(self._Q)
+        params, case = self._from_kernel(self._params), self._from_kernel(self._case)
         rq = np.zeros((self.N, self.model.n))
         for c in np.unique(case):
             sel = case == c
@@ -315,24 +339,24 @@ class LyapunovRun:
         """Sub-stepping methods only: the exponents from the Gram-Schmidt log norms (the
         discrete-QR estimate), for comparison with the continuous-QR quadrature they report."""
         T = self.steps * self.dt
-        gs = self._facc.to_numpy()[:, _cols(self.model.n, K.F_GS)]
+        gs = self._from_kernel(self._facc)[:, _cols(self.model.n, K.F_GS)]
         spec = -np.sort(-gs / T / math.log(self.log_base), axis=1)
         spec[self.status() != STATUS_OK] = np.nan
         return spec
 
     def state(self) -> np.ndarray:
         """Current (or, for failed points, last finite) states, (N, n)."""
-        return self._x.to_numpy()
+        return self._from_kernel(self._x)
 
     def frame_now(self) -> np.ndarray:
-        return self._Q.to_numpy()
+        return self._from_kernel(self._Q)
 
     def diagnostics(self) -> dict[str, np.ndarray]:
         """Per-point diagnostics: min |vx|, smallest step, vx sign changes, steps taken, kink
         landings, switch crossings, steps at rest, fail step, output steps done."""
         n = self.model.n
-        f = self._facc.to_numpy()
-        i = self._iacc.to_numpy()
+        f = self._from_kernel(self._facc)
+        i = self._from_kernel(self._iacc)
         return {
             "min_abs_vx": f[:, K.single(n, K.F_VMIN)],
             "min_step": f[:, K.single(n, K.F_HMIN)],
