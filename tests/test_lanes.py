@@ -2,6 +2,7 @@
 for every stepper and every vehicle model."""
 
 import dataclasses
+import itertools
 
 import numpy as np
 import pytest
@@ -131,3 +132,46 @@ def test_rhs_in_own_block_is_the_model(dof):
         assert np.allclose(out[1, :n, lane], F[0], rtol=1e-12, atol=1e-9)
         assert np.allclose(out[1, n:, lane], J[0].ravel(), rtol=1e-12, atol=1e-9)
         assert np.abs(F[0]).max() > 0.1
+
+
+def test_sparse_tangent_product_leaves_out_only_the_declared_zeros():
+    """K = J Q without J's declared structural zeros: the dense product, bit for bit, where those
+    entries of J are zero, and short of exactly their products where they are not."""
+    import taichi as ti
+
+    from vlyap_taichi import backend
+    from vlyap_taichi.engine.lanes import tangent_product, tangent_product_for
+
+    backend.ensure()
+    n, W, zeros = 5, 4, ((3, 4), (4, 3))
+    sparse = tangent_product_for(n, zeros)
+    assert tangent_product_for(n, ()) is tangent_product and sparse is not tangent_product
+
+    @ti.kernel
+    def both(J: ti.types.ndarray(dtype=ti.f64, ndim=2), Q: ti.types.ndarray(dtype=ti.f64, ndim=2),
+             out: ti.types.ndarray(dtype=ti.f64, ndim=3)):  # fmt: skip
+        for _ in range(1):
+            Jm = ti.Matrix([[J[r, lane] for lane in ti.static(range(W))] for r in ti.static(range(n * n))], ti.f64)
+            Qm = ti.Matrix([[Q[r, lane] for lane in ti.static(range(W))] for r in ti.static(range(n * n))], ti.f64)
+            K, K2 = tangent_product(Jm, Qm), sparse(Jm, Qm)
+            for r in ti.static(range(n * n)):
+                for lane in ti.static(range(W)):
+                    out[0, r, lane] = K[r, lane]
+                    out[1, r, lane] = K2[r, lane]
+
+    rng = np.random.default_rng(3)
+    J, Q = rng.normal(size=(n * n, W)), rng.normal(size=(n * n, W))
+    for a, c in zeros:
+        J[a * n + c] = 0.0
+    out = np.zeros((2, n * n, W))
+    both(J, Q, out)
+    assert np.array_equal(out[0], out[1])
+    for a, c in zeros:
+        J[a * n + c] = rng.normal(size=W)
+    both(J, Q, out)
+    left_out = np.zeros((n * n, W))
+    for (a, c), b in itertools.product(zeros, range(n)):
+        left_out[a * n + b] += J[a * n + c] * Q[c * n + b]
+    changed = (left_out != 0).any(axis=1)
+    assert changed.sum() == 2 * n and np.allclose(out[0] - out[1], left_out, rtol=1e-12, atol=1e-15)
+    assert np.array_equal(out[0][~changed], out[1][~changed])

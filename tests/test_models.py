@@ -66,6 +66,23 @@ def test_jacobian_matches_finite_differences(dof, road):
     assert np.quantile(err, 1.0) <= 1e-6, np.unravel_index(np.argmax(err), err.shape)
 
 
+@pytest.mark.parametrize("dof", [2, 3, 5])
+@pytest.mark.parametrize("road", ["high", "low"])
+def test_declared_jacobian_zeros_are_zero_at_every_state(dof, road):
+    """The entries a model declares zero at every state (left out of J Q) are zero in its J and in
+    the NumPy twin's finite differences, kinks and low speeds included."""
+    model = VEHICLE_MODELS[dof]
+    assert bool(model.jacobian_zeros) == (dof == 5)  # the wheels' mutual independence
+    mp = model_params("sedan", road, delta=0.03, vx=30.0)
+    rng = np.random.default_rng(11 + dof)
+    X = np.concatenate([random_states(dof, rng, 1500), 1e-3 * random_states(dof, rng, 500)])
+    _, J = evaluate(model, X, mp.vector())
+    Jfd = fd_jacobian(RHS[dof], X, mp)
+    for a, c in model.jacobian_zeros:
+        assert np.all(J[:, a, c] == 0.0) and np.all(Jfd[:, a, c] == 0.0), (a, c)
+    assert np.abs(J).max() > 1.0
+
+
 def test_jacobian_with_low_speed_floor():
     """With v_eps > 0 the Jacobian stays exact below the floor (vx and wheel speeds small)."""
     mp = model_params("sedan", "low", v_eps=0.5, vx=30.0)

@@ -152,6 +152,29 @@ def tangent_product(JJ: ti.template(), Qs: ti.template()):
     )
 
 
+@functools.cache
+def tangent_product_for(n: int, zeros: tuple[tuple[int, int], ...] = ()) -> Any:
+    """:func:`tangent_product` for an n-state model whose J is zero at the entries ``zeros`` at
+    every state (:attr:`Model.jacobian_zeros`): their products are left out of each sum, which
+    changes no value (a sum's other terms in the same order)."""
+    if not zeros:
+        return tangent_product
+    kept = [[c for c in range(n) if (a, c) not in zeros] for a in range(n)]
+
+    @ti.func
+    def tangent_product_sparse(JJ: ti.template(), Qs: ti.template()):
+        """K = J Q lane by lane with J's structural zeros left out (eq. 9)."""
+        return ti.Matrix.rows(
+            [
+                fold([JJ[a * n + c, :] * Qs[c * n + b, :] for c in ti.static(kept[a])])
+                for a in ti.static(range(n))
+                for b in ti.static(range(n))
+            ]
+        )
+
+    return tangent_product_sparse
+
+
 @ti.func
 def rayleigh_quotients(Q: ti.template(), K: ti.template()):
     """q_j^T k_j per lane (n, W) for a frame Q and K = J Q (both (n*n, W)): the frame's Rayleigh

@@ -44,19 +44,56 @@ def longitudinal_force(kappa, p: ti.template(), front: ti.template(), equal_test
     return magic_formula(kappa, p[k[0], :], p[k[1], :], p[k[2], :], p[k[3], :], equal_tests)
 
 
+# Sparse gradients (the 5-DOF model): a gradient over the state is a Python list of n lane vectors,
+# None where it is zero at every state (a slip angle does not depend on the wheel speeds, the rear
+# slip ratio only on vx and wr), so no instruction is spent on those products; the values are the
+# dense ones (a sum's other terms in the same order). 5-DOF fixed-step RK4 1.10x faster, with
+# J Q's zeros (Model.jacobian_zeros) 1.17x (benchmarks/README.md). These helpers run as plain
+# Python at trace time. A ti.func binds such a list with ``x = ti.static(...)``: a plain
+# assignment would declare a Taichi variable for each None (``expr_init``).
+
+
+def gscale(c: Any, g: list) -> list:
+    """c g entry by entry; None (a structural zero) stays None."""
+    return [None if e is None else c * e for e in g]
+
+
+def gdense(g: list, zero: Any) -> list:
+    """The entries of g with each structural zero (None) as ``zero``."""
+    return [zero if e is None else e for e in g]
+
+
+def gadd(g: list, h: list, sign: float = 1.0) -> list:
+    """g + h (``sign`` -1: g - h) entry by entry, a None entry a structural zero left out."""
+    out = []
+    for a, b in zip(g, h, strict=True):
+        if b is None:
+            out.append(a)
+        elif a is None:
+            out.append(b if sign > 0 else -b)
+        else:
+            out.append(a + b if sign > 0 else a - b)
+    return out
+
+
 @ti.func
-def combined_axle_forces(alpha, dalpha, kappa, dkappa, p: ti.template(), front: ti.template(),
-                         equal_tests: ti.template() = False):  # fmt: skip
+def combined_axle_forces(alpha, dalpha: ti.template(), kappa, dkappa: ti.template(), p: ti.template(),
+                         front: ti.template(), equal_tests: ti.template() = False):  # fmt: skip
     """(F_l [N], grad F_l, F_s [N], grad F_s) of one axle under combined slip (eqs. 4 and 8);
-    gradients (5, W) w.r.t. the 5-DOF state [vy, w, vx, wf, wr]."""
+    gradients w.r.t. the 5-DOF state [vy, w, vx, wf, wr] as sparse lists (:func:`gscale`), from
+    those of alpha and kappa."""
     Fs0, dFs0 = lateral_force(alpha, p, front, equal_tests)
     Fl0, dFl0 = longitudinal_force(kappa, p, front, equal_tests)
     Gx, dGx_da, dGx_dk = combined_weight(alpha, kappa, p[I["rx1"], :], p[I["rx2"], :])
     Gy, dGy_dk, dGy_da = combined_weight(kappa, alpha, p[I["ry1"], :], p[I["ry2"], :])
     Fl = Fl0 * Gx
     Fs = Fs0 * Gy
-    dFl = rows_scaled(dFl0 * Gx + Fl0 * dGx_dk, dkappa) + rows_scaled(Fl0 * dGx_da, dalpha)
-    dFs = rows_scaled(dFs0 * Gy + Fs0 * dGy_da, dalpha) + rows_scaled(Fs0 * dGy_dk, dkappa)
+    cl_k = dFl0 * Gx + Fl0 * dGx_dk
+    cl_a = Fl0 * dGx_da
+    cs_a = dFs0 * Gy + Fs0 * dGy_da
+    cs_k = Fs0 * dGy_dk
+    dFl = ti.static(gadd(gscale(cl_k, dkappa), gscale(cl_a, dalpha)))
+    dFs = ti.static(gadd(gscale(cs_a, dalpha), gscale(cs_k, dkappa)))
     return Fl, dFl, Fs, dFs
 
 
@@ -134,6 +171,9 @@ __all__ = [
     "lateral_force",
     "longitudinal_force",
     "combined_axle_forces",
+    "gadd",
+    "gdense",
+    "gscale",
     "lateral_forces",
     "lateral_forces_apart",
     "magic_formulas",

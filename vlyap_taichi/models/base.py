@@ -77,6 +77,9 @@ class Model:
     #: every state 1). 5-DOF: the wheel speeds 0, the body states 1 (measured in README, "Choosing
     #: the method": the same accuracy against the tight reference with 10 % fewer sub-steps)
     error_weights: tuple[float, ...] | None = None
+    #: entries (a, c) of J that are zero at every state (5-DOF: each wheel's spin does not depend on
+    #: the other wheel's); the RK4 tangent step leaves their products out of J Q (same values)
+    jacobian_zeros: tuple[tuple[int, int], ...] = ()
     description: str = ""
     reference: str = ""
     #: the CLI's ``--dof`` value (vehicle models)

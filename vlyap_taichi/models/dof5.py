@@ -2,7 +2,7 @@
 
 import taichi as ti
 
-from ..tyres import rows_scaled, slip_angles, slip_ratio, slip_ratio_branch
+from ..tyres import slip_angles, slip_ratio, slip_ratio_branch
 from ._outcomes import complete_with_wheels, outcome_recovered
 from ._vehicle import (
     N_PARAMS,
@@ -11,6 +11,9 @@ from ._vehicle import (
     I,
     combined_axle_forces,
     front_speed,
+    gadd,
+    gdense,
+    gscale,
     jumps_where_steered,
     on_positive_side,
     switches_planar,
@@ -34,16 +37,19 @@ def rhs_5dof_lanes(X: ti.template(), p: ti.template(), equal_tests: ti.template(
     pf = on_positive_side(vxf, p, S_FRONT)
     px = on_positive_side(vx, p, S_SPEED)
     af, ar, daf3, dar3 = slip_angles(vy, w, vx, lf, lr, p[I["delta"], :], cd, sd, v_eps, pf, px)
-    daf = ti.Matrix.rows([daf3[0, :], daf3[1, :], daf3[2, :], zero, zero])
-    dar = ti.Matrix.rows([dar3[0, :], dar3[1, :], dar3[2, :], zero, zero])
+    # gradients over the state as sparse lists (models._vehicle.gscale: None where zero at every
+    # state), bound with ti.static so that each None stays None
+    daf = ti.static([daf3[0, :], daf3[1, :], daf3[2, :], None, None])
+    dar = ti.static([dar3[0, :], dar3[1, :], dar3[2, :], None, None])
     kf, dkf_dw, dkf_dv = slip_ratio(wf, Re, vxf, v_eps)
     kr, dkr_dw, dkr_dv = slip_ratio(wr, Re, vx, v_eps)
-    dkf = ti.Matrix.rows([dkf_dv * sd, dkf_dv * lf * sd, dkf_dv * cd, dkf_dw, zero])
-    dkr = ti.Matrix.rows([zero, zero, dkr_dv, zero, dkr_dw])
-    Flf, dFlf, Fsf, dFsf = combined_axle_forces(af, daf, kf, dkf, p, True, equal_tests)
-    Flr, dFlr, Fsr, dFsr = combined_axle_forces(ar, dar, kr, dkr, p, False, equal_tests)
+    dkf0, dkf1, dkf2 = dkf_dv * sd, dkf_dv * lf * sd, dkf_dv * cd
+    dkf = ti.static([dkf0, dkf1, dkf2, dkf_dw, None])
+    dkr = ti.static([None, None, dkr_dv, None, dkr_dw])
+    Flf, dFlf, Fsf, dFsf = ti.static(combined_axle_forces(af, daf, kf, dkf, p, True, equal_tests))
+    Flr, dFlr, Fsr, dFsr = ti.static(combined_axle_forces(ar, dar, kr, dkr, p, False, equal_tests))
     Fy_f = Flf * sd + Fsf * cd  # front axle force along the body's y axis
-    dFy_f = rows_scaled(sd, dFlf) + rows_scaled(cd, dFsf)
+    dFy_f = ti.static(gadd(gscale(sd, dFlf), gscale(cd, dFsf)))
     F = ti.Matrix.rows(
         [
             -vx * w + (Fy_f + Fsr - ky * vy * ti.abs(vy)) * inv_m,
@@ -53,18 +59,20 @@ def rhs_5dof_lanes(X: ti.template(), p: ti.template(), equal_tests: ti.template(
             (p[I["Tdr"], :] - Re * Flr) * inv_Jw,
         ]
     )
-    r0 = rows_scaled(inv_m, dFy_f + dFsr)
-    r1 = rows_scaled(inv_Iz, rows_scaled(lf, dFy_f) - rows_scaled(lr, dFsr))
-    r2 = rows_scaled(inv_m, rows_scaled(cd, dFlf) - rows_scaled(sd, dFsf) + dFlr)
-    r3 = rows_scaled(-Re * inv_Jw, dFlf)
-    r4 = rows_scaled(-Re * inv_Jw, dFlr)
+    mrj = -Re * inv_Jw
+    r0 = ti.static(gscale(inv_m, gadd(dFy_f, dFsr)))
+    r1 = ti.static(gscale(inv_Iz, gadd(gscale(lf, dFy_f), gscale(lr, dFsr), -1.0)))
+    r2 = ti.static(gscale(inv_m, gadd(gadd(gscale(cd, dFlf), gscale(sd, dFsf), -1.0), dFlr)))
+    r3 = ti.static(gscale(mrj, dFlf))
+    r4 = ti.static(gscale(mrj, dFlr))
+    J = ti.static(gdense(r0 + r1 + r2 + r3 + r4, zero))
     JJ = ti.Matrix.rows(
         [
-            r0[0, :] - 2.0 * ky * ti.abs(vy) * inv_m, r0[1, :] - vx, r0[2, :] - w, r0[3, :], r0[4, :],
-            r1[0, :], r1[1, :], r1[2, :], r1[3, :], r1[4, :],
-            r2[0, :] + w, r2[1, :] + vy, r2[2, :] - 2.0 * kx * ti.abs(vx) * inv_m, r2[3, :], r2[4, :],
-            r3[0, :], r3[1, :], r3[2, :], r3[3, :], r3[4, :],
-            r4[0, :], r4[1, :], r4[2, :], r4[3, :], r4[4, :],
+            J[0] - 2.0 * ky * ti.abs(vy) * inv_m, J[1] - vx, J[2] - w, J[3], J[4],
+            J[5], J[6], J[7], J[8], J[9],
+            J[10] + w, J[11] + vy, J[12] - 2.0 * kx * ti.abs(vx) * inv_m, J[13], J[14],
+            J[15], J[16], J[17], J[18], J[19],
+            J[20], J[21], J[22], J[23], J[24],
         ]
     )  # fmt: skip
     return F, JJ
@@ -124,6 +132,7 @@ MODEL = Model(
     # the wheel speeds out of exp-midpoint's error norm: their stiff modes are taken exactly by the
     # exponential, and what their errors do to the slip ratios the body states' estimate sees
     error_weights=(1.0, 1.0, 1.0, 0.0, 0.0),
+    jacobian_zeros=((3, 4), (4, 3)),  # dwf'/dwr = dwr'/dwf = 0
     description="5-DOF single-track (lateral, yaw, longitudinal, front and rear wheel spin)",
     dof=5,
     complete=complete_with_wheels,

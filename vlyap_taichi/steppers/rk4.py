@@ -12,7 +12,7 @@ from typing import Any
 
 import taichi as ti
 
-from ..engine.lanes import axpy_rows, lane_sum, rhs_in_own_block, tangent_product
+from ..engine.lanes import axpy_rows, lane_sum, rhs_in_own_block, tangent_product_for
 from .base import Stepper
 
 
@@ -36,7 +36,7 @@ def make_rk4_lanes(
         """The frame is off: no tangent directions to advance."""
         return ti.Matrix.zero(ti.f64, nn, W)
 
-    tangent = tangent_product if frame else no_tangent
+    tangent = tangent_product_for(n, model.jacobian_zeros) if frame else no_tangent
 
     @ti.func
     def rk4_step(
