@@ -23,12 +23,6 @@ def sgn_pos(x):
 
 
 @ti.func
-def rows_scaled(c, G):
-    """The gradient block G (k, W) with every row multiplied lane-wise by c (W)."""
-    return ti.Matrix.rows([c * G[r, :] for r in ti.static(range(G.n))])
-
-
-@ti.func
 def magic_formula(x, B, C, D, E, equal_tests: ti.template() = False):
     """Y [N] and dY/dx of Y = D sin(C atan(Bx - E(Bx - atan Bx))) (eq. 4); x in rad or unit slip
     (``equal_tests``: the form of sincos's quadrant decisions, same values)."""

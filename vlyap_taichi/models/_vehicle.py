@@ -14,7 +14,7 @@ import taichi as ti
 from ..engine.lanes import part, stack
 from ..params import PARAM_INDEX as I
 from ..params import PARAM_NAMES
-from ..tyres import combined_weight, magic_formula, rows_scaled, slip_ratio
+from ..tyres import combined_weight, magic_formula, slip_ratio
 
 N_PARAMS = len(PARAM_NAMES)
 
@@ -179,5 +179,4 @@ __all__ = [
     "magic_formulas",
     "slip_ratio",
     "rows_div",
-    "rows_scaled",
 ]
